@@ -1,0 +1,1 @@
+"""Expert policy, rollouts, imitation and RL baselines."""

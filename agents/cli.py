@@ -1,0 +1,64 @@
+"""The ``hjcar`` command line: ``hjcar solve``, ``hjcar rollout``, ``hjcar bench``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+def _solve(args) -> int:
+    from hjenv.scenarios import get_scenario
+    from planners import Car, free_space_time, solve
+
+    scenario = get_scenario(args.scenario)
+    grid = scenario.grid(args.grid)
+    car = Car(controls=args.controls)
+    goal = scenario.goals[0]
+    vf = solve(car, grid, goal=goal, workspace=scenario.workspace(), scheme=args.scheme, tol=args.tol, quiet=args.quiet)
+    i = vf.info
+    print(f"scenario {scenario.name}: {scenario.description}; goal {goal}; grid {'x'.join(map(str, grid.shape))}")
+    print(f"scheme {i.scheme}: {i.iterations} passes, residual {i.residuals[-1]:.2e} "
+          f"({'converged' if i.converged else 'NOT converged'} to tol {i.tol:g}), {i.seconds:.2f} s "
+          f"({i.ns_per_node_update:.1f} ns per node update, {i.threads} threads)")
+    finite = np.isfinite(vf.values)
+    print(f"reachable nodes {finite.mean():.1%}; max time-to-go {vf.values[finite].max():.3f}")
+    if not scenario.obstacles:
+        rng = np.random.default_rng(0)
+        s = np.stack([rng.uniform(-0.5, 0.7, 2000), rng.uniform(-0.5, 0.7, 2000), rng.uniform(0, 2 * np.pi, 2000)], -1)
+        exact = free_space_time(car, s, np.array(goal))
+        u = vf.time_to_go(*s.T)
+        ok = np.isfinite(u) & (exact > 0.3)
+        rel = (u[ok] - exact[ok]) / exact[ok]
+        print(f"error vs exact Reeds-Shepp time ({ok.sum()} starts): mean {100 * rel.mean():+.2f}%, "
+              f"p95 {100 * np.percentile(rel, 95):+.2f}% (starts near walls included)")
+    for name, start in scenario.starts.items():
+        r = vf.rollout(start)
+        print(f"start {name} {tuple(round(float(v), 3) for v in start)}: u={vf.time_to_go(*start):.3f}, "
+              f"rollout {'reached' if r.reached else 'FAILED'} in {r.time:.3f} with {r.kinks} kinks")
+    if args.out:
+        print(f"saved {vf.save(args.out)}")
+    return 0
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="hjcar", description="Time-optimal car paths by HJB sweeping.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("solve", help="solve a built-in scenario and print a summary")
+    p.add_argument("--scenario", default="free", help="free, obstacles, parallel_parking, narrow_spot (default free)")
+    p.add_argument("--scheme", default="semi_lagrangian", choices=["semi_lagrangian", "paper"])
+    p.add_argument("--grid", type=lambda s: tuple(int(v) for v in s.split("x")), default=None, help="e.g. 101x101x72")
+    p.add_argument("--controls", default="box", choices=["box", "reeds_shepp", "dubins"])
+    p.add_argument("--tol", type=float, default=1e-6)
+    p.add_argument("--out", type=Path, default=None, help="write the value function here (.npz)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_solve)
+    args = parser.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

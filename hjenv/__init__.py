@@ -1,0 +1,1 @@
+"""HJCar Gymnasium environments."""

@@ -1,0 +1,81 @@
+"""Goal targets: a pose, or the set of poses near it (position within eps, heading within delta)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def wrap_angle(a):
+    """Angle(s) wrapped to ``[-pi, pi)``."""
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+@dataclass(frozen=True)
+class Goal:
+    """The target set ``{|(x, y) - (x_f, y_f)| <= position_tol, |theta - theta_f| <= heading_tol}``.
+
+    With both tolerances 0 it is the single pose ``(x_f, y_f, theta_f)``.
+    """
+
+    x: float
+    y: float
+    theta: float
+    position_tol: float = 0.0
+    heading_tol: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("x", "y", "theta", "position_tol", "heading_tol"):
+            value = float(getattr(self, name))
+            if not np.isfinite(value):
+                raise ValueError(f"Goal.{name} must be finite, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, value)
+        if self.position_tol < 0 or not 0 <= self.heading_tol < np.pi:
+            raise ValueError(
+                f"Goal tolerances need position_tol >= 0 and 0 <= heading_tol < pi, got "
+                f"position_tol={self.position_tol!r}, heading_tol={self.heading_tol!r}"
+            )
+
+    @classmethod
+    def coerce(cls, goal) -> "Goal":
+        """A ``Goal`` from a ``Goal``, a pose ``(x, y, theta)`` or ``(x, y, theta, eps, delta)``."""
+        if isinstance(goal, Goal):
+            return goal
+        values = tuple(np.asarray(goal, dtype=float).ravel())
+        if len(values) not in (3, 5):
+            raise ValueError(
+                f"goal must be (x, y, theta) or (x, y, theta, position_tol, heading_tol), got {goal!r}"
+            )
+        return cls(*values)
+
+    @property
+    def pose(self) -> np.ndarray:
+        return np.array([self.x, self.y, self.theta])
+
+    @property
+    def is_point(self) -> bool:
+        return self.position_tol == 0 and self.heading_tol == 0
+
+    def contains(self, x, y, theta) -> np.ndarray:
+        """Whether poses lie in the target set (a point goal contains only itself)."""
+        near = np.hypot(np.asarray(x) - self.x, np.asarray(y) - self.y) <= self.position_tol + 1e-12
+        return near & (np.abs(wrap_angle(np.asarray(theta) - self.theta)) <= self.heading_tol + 1e-12)
+
+    def samples(self, n_ring: int = 8) -> np.ndarray:
+        """Poses in the set: its centre and a ring of its boundary, at headings -delta, 0, delta."""
+        positions = [(self.x, self.y)]
+        if self.position_tol > 0:
+            a = 2 * np.pi * np.arange(n_ring) / n_ring
+            positions += list(zip(self.x + self.position_tol * np.cos(a), self.y + self.position_tol * np.sin(a)))
+        headings = [self.theta] if self.heading_tol == 0 else [self.theta - self.heading_tol, self.theta, self.theta + self.heading_tol]
+        return np.array([(px, py, h) for px, py in positions for h in headings])
+
+    def to_dict(self) -> dict:
+        return {
+            "x": self.x,
+            "y": self.y,
+            "theta": self.theta,
+            "position_tol": self.position_tol,
+            "heading_tol": self.heading_tol,
+        }

@@ -1,0 +1,556 @@
+"""Numba kernels: the sweeps, interpolation, and exact Reeds-Shepp / Dubins lengths.
+
+Plain array code only. Value arrays here are laid out ``(theta, x, y)`` so that a sweep over one
+heading slice reads memory in order. Unreachable and inadmissible nodes hold ``BIG``, a finite
+sentinel: ``0 * BIG = 0`` where ``0 * inf`` would be ``nan``, and any positive interpolation weight
+on it gives a value far above ``REACHABLE``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+BIG = 1e30
+REACHABLE = 1e9  # values at or above this are unreachable
+PI = math.pi
+TWO_PI = 2.0 * math.pi
+
+# ---------------------------------------------------------------------------------------------
+# Sweeps. Each call is one Gauss-Seidel pass in one of the 8 orders (si, sj, sk = +-1).
+# Parallel over contiguous heading chunks, each swept in order; a chunk reads its neighbour's edge
+# slice as the neighbour writes it. Both updates are monotone (min with the previous value) and
+# every value read is some iterate >= the fixed point, so every interleaving converges to the same
+# fixed point; only the path to it depends on the thread count.
+# ---------------------------------------------------------------------------------------------
+
+
+@njit(parallel=True, cache=True, fastmath=False)
+def paper_sweep(u, fixed, active, cx, cy, ct, ox, oy, ot, si, sj, sk, nchunks, wake):
+    """The paper's upwind update (with |A|/dx, |B|/dy), one pass. Returns the sup-norm change.
+
+    ``active`` marks nodes a neighbour of which changed by more than ``wake`` since their last
+    update (locking, after Bak, McLaughlin & Renzi 2010). The update is a weighted mean of the
+    six axis neighbours plus a constant, so a node left asleep is off by at most ``wake`` per
+    skipped change; with ``wake = 0`` no value changes at all.
+    """
+    nt, nx, ny = u.shape
+    nc = cx.shape[1]
+    res = np.zeros(nchunks)
+    for ch in prange(nchunks):
+        k0 = ch * nt // nchunks
+        k1 = (ch + 1) * nt // nchunks
+        r = 0.0
+        nb = np.empty(7)
+        for kk in range(k1 - k0):
+            k = k0 + kk if sk > 0 else k1 - 1 - kk
+            km = k - 1 if k > 0 else nt - 1
+            kp = k + 1 if k < nt - 1 else 0
+            for ii in range(nx):
+                i = ii if si > 0 else nx - 1 - ii
+                for jj in range(ny):
+                    j = jj if sj > 0 else ny - 1 - jj
+                    if fixed[k, i, j] or not active[k, i, j]:
+                        continue
+                    active[k, i, j] = False
+                    old = u[k, i, j]
+                    # neighbours indexed by offset + 1 (offset 0 is the node itself)
+                    nb[0] = u[k, i - 1, j]
+                    nb[1] = old
+                    nb[2] = u[k, i + 1, j]
+                    bym = u[k, i, j - 1]
+                    byp = u[k, i, j + 1]
+                    btm = u[km, i, j]
+                    btp = u[kp, i, j]
+                    best = old
+                    for c in range(nc):
+                        a = ox[k, c]
+                        b = oy[k, c]
+                        e = ot[k, c]
+                        uy = bym if b < 0 else (byp if b > 0 else old)
+                        ut = btm if e < 0 else (btp if e > 0 else old)
+                        val = (1.0 + cx[k, c] * nb[a + 1] + cy[k, c] * uy + ct[k, c] * ut) / (
+                            cx[k, c] + cy[k, c] + ct[k, c]
+                        )
+                        if val < best and val < REACHABLE:
+                            best = val
+                    if best < old:
+                        u[k, i, j] = best
+                        diff = old - best if old < REACHABLE else np.inf
+                        if diff > wake:
+                            active[k, i - 1, j] = True
+                            active[k, i + 1, j] = True
+                            active[k, i, j - 1] = True
+                            active[k, i, j + 1] = True
+                            active[km, i, j] = True
+                            active[kp, i, j] = True
+                        if diff > r:
+                            r = diff
+        res[ch] = r
+    return res.max()
+
+
+@njit(parallel=True, cache=True, fastmath=False)
+def semi_lagrangian_sweep(u, fixed, cost, oi, oj, ok, wx, wy, wt, si, sj, sk, nchunks):
+    """``u(s) = min_c [cost_c + I[u](Phi_c(s, tau))]`` with trilinear ``I``, one pass.
+
+    The foot of the characteristic from node ``(k, i, j)`` under control ``c`` is the node offset
+    ``(ok, oi, oj)[k, c]`` plus the fractions ``(wt, wx, wy)[k, c]`` of a cell: the exact flow is
+    translation invariant, so these depend on the heading slice and the control only.
+    """
+    nt, nx, ny = u.shape
+    nc = oi.shape[1]
+    res = np.zeros(nchunks)
+    for ch in prange(nchunks):
+        k0 = ch * nt // nchunks
+        k1 = (ch + 1) * nt // nchunks
+        r = 0.0
+        for kk in range(k1 - k0):
+            k = k0 + kk if sk > 0 else k1 - 1 - kk
+            for ii in range(nx):
+                i = ii if si > 0 else nx - 1 - ii
+                for jj in range(ny):
+                    j = jj if sj > 0 else ny - 1 - jj
+                    if fixed[k, i, j]:
+                        continue
+                    old = u[k, i, j]
+                    best = old
+                    for c in range(nc):
+                        a0 = i + oi[k, c]
+                        b0 = j + oj[k, c]
+                        fx = wx[k, c]
+                        fy = wy[k, c]
+                        a1 = a0 + 1 if fx > 0.0 else a0
+                        b1 = b0 + 1 if fy > 0.0 else b0
+                        if a0 < 0 or a1 >= nx or b0 < 0 or b1 >= ny:
+                            continue
+                        t0 = k + ok[k, c]
+                        t0 = t0 % nt
+                        t1 = t0 + 1
+                        if t1 == nt:
+                            t1 = 0
+                        ft = wt[k, c]
+                        g0 = (1.0 - fx) * ((1.0 - fy) * u[t0, a0, b0] + fy * u[t0, a0, b1]) + fx * (
+                            (1.0 - fy) * u[t0, a1, b0] + fy * u[t0, a1, b1]
+                        )
+                        g1 = (1.0 - fx) * ((1.0 - fy) * u[t1, a0, b0] + fy * u[t1, a0, b1]) + fx * (
+                            (1.0 - fy) * u[t1, a1, b0] + fy * u[t1, a1, b1]
+                        )
+                        val = cost[c] + (1.0 - ft) * g0 + ft * g1
+                        # an unreachable corner with positive weight leaves val >= REACHABLE
+                        if val < best and val < REACHABLE:
+                            best = val
+                    if best < old:
+                        u[k, i, j] = best
+                        diff = old - best if old < REACHABLE else np.inf
+                        if diff > r:
+                            r = diff
+        res[ch] = r
+    return res.max()
+
+
+@njit(parallel=True, cache=True)
+def interpolate(u, x0, y0, dx, dy, dt, px, py, pt):
+    """Trilinear interpolation of ``u[(theta, x, y)]`` at points, periodic in theta.
+
+    Returns ``BIG`` outside the grid or where a corner with positive weight is unreachable.
+    """
+    nt, nx, ny = u.shape
+    n = px.shape[0]
+    out = np.empty(n)
+    for m in prange(n):
+        fx = (px[m] - x0) / dx
+        fy = (py[m] - y0) / dy
+        if not (fx >= 0.0 and fx <= nx - 1 and fy >= 0.0 and fy <= ny - 1 and np.isfinite(pt[m])):
+            out[m] = BIG
+            continue
+        a0 = min(int(math.floor(fx)), nx - 2)
+        b0 = min(int(math.floor(fy)), ny - 2)
+        ax = fx - a0
+        ay = fy - b0
+        ft = (pt[m] % TWO_PI) / dt
+        t0 = int(math.floor(ft))
+        at = ft - t0
+        t0 = t0 % nt
+        t1 = (t0 + 1) % nt
+        v = 0.0
+        bad = False
+        for e in range(2):
+            te = t0 if e == 0 else t1
+            we = (1.0 - at) if e == 0 else at
+            if we <= 0.0:
+                continue
+            for a in range(2):
+                wa = (1.0 - ax) if a == 0 else ax
+                if wa <= 0.0:
+                    continue
+                for b in range(2):
+                    wb = (1.0 - ay) if b == 0 else ay
+                    if wb <= 0.0:
+                        continue
+                    val = u[te, a0 + a, b0 + b]
+                    if val >= REACHABLE:
+                        bad = True
+                    v += we * wa * wb * val
+        out[m] = BIG if bad else v
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Reeds-Shepp paths of unit turning radius (after Reeds & Shepp 1990, in the form of OMPL's
+# ReedsSheppStateSpace). A path is a word type (row of RS_WORDS) and up to five signed segment
+# lengths: positive forward, negative backward. Segment letters: 0 none, 1 left, 2 straight, 3 right.
+# ---------------------------------------------------------------------------------------------
+
+RS_WORDS = np.array(
+    [
+        [1, 3, 1, 0, 0],
+        [3, 1, 3, 0, 0],
+        [1, 3, 1, 3, 0],
+        [3, 1, 3, 1, 0],
+        [1, 3, 2, 1, 0],
+        [3, 1, 2, 3, 0],
+        [1, 2, 3, 1, 0],
+        [3, 2, 1, 3, 0],
+        [1, 3, 2, 3, 0],
+        [3, 1, 2, 1, 0],
+        [3, 2, 3, 1, 0],
+        [1, 2, 1, 3, 0],
+        [1, 2, 3, 0, 0],
+        [3, 2, 1, 0, 0],
+        [1, 2, 1, 0, 0],
+        [3, 2, 3, 0, 0],
+        [1, 3, 2, 1, 3],
+        [3, 1, 2, 3, 1],
+    ],
+    dtype=np.int64,
+)
+_ZERO = 10 * np.finfo(np.float64).eps
+HALF_PI = 0.5 * math.pi
+
+
+@njit(cache=True)
+def _mod2pi(x):
+    v = np.fmod(x, TWO_PI)
+    if v < -PI:
+        v += TWO_PI
+    elif v > PI:
+        v -= TWO_PI
+    return v
+
+
+@njit(cache=True)
+def _tau_omega(u, v, xi, eta, phi):
+    delta = _mod2pi(u - v)
+    A = math.sin(u) - math.sin(delta)
+    B = math.cos(u) - math.cos(delta) - 1.0
+    t1 = math.atan2(eta * A - xi * B, xi * A + eta * B)
+    t2 = 2.0 * (math.cos(delta) - math.cos(v) - math.cos(u)) + 3.0
+    tau = _mod2pi(t1 + PI) if t2 < 0 else _mod2pi(t1)
+    omega = _mod2pi(tau - u + v - phi)
+    return tau, omega
+
+
+@njit(cache=True)
+def _LpSpLp(x, y, phi):
+    xi = x - math.sin(phi)
+    eta = y - 1.0 + math.cos(phi)
+    u = math.hypot(xi, eta)
+    t = math.atan2(eta, xi)
+    if t >= -_ZERO:
+        v = _mod2pi(phi - t)
+        if v >= -_ZERO:
+            return True, t, u, v
+    return False, 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def _LpSpRp(x, y, phi):
+    xi = x + math.sin(phi)
+    eta = y - 1.0 - math.cos(phi)
+    u1 = xi * xi + eta * eta
+    t1 = math.atan2(eta, xi)
+    if u1 >= 4.0:
+        u = math.sqrt(u1 - 4.0)
+        theta = math.atan2(2.0, u)
+        t = _mod2pi(t1 + theta)
+        v = _mod2pi(t - phi)
+        return t >= -_ZERO and v >= -_ZERO, t, u, v
+    return False, 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def _LpRmL(x, y, phi):
+    xi = x - math.sin(phi)
+    eta = y - 1.0 + math.cos(phi)
+    u1 = math.hypot(xi, eta)
+    theta = math.atan2(eta, xi)
+    if u1 <= 4.0:
+        u = -2.0 * math.asin(0.25 * u1)
+        t = _mod2pi(theta + 0.5 * u + PI)
+        v = _mod2pi(phi - t + u)
+        return t >= -_ZERO and u <= _ZERO, t, u, v
+    return False, 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def _LpRupLumRm(x, y, phi):
+    xi = x + math.sin(phi)
+    eta = y - 1.0 - math.cos(phi)
+    rho = 0.25 * (2.0 + math.sqrt(xi * xi + eta * eta))
+    if rho <= 1.0:
+        u = math.acos(rho)
+        t, v = _tau_omega(u, -u, xi, eta, phi)
+        return t >= -_ZERO and v <= _ZERO, t, u, v
+    return False, 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def _LpRumLumRp(x, y, phi):
+    xi = x + math.sin(phi)
+    eta = y - 1.0 - math.cos(phi)
+    rho = (20.0 - xi * xi - eta * eta) / 16.0
+    if rho >= 0.0 and rho <= 1.0:
+        u = -math.acos(rho)
+        if u >= -HALF_PI:
+            t, v = _tau_omega(u, u, xi, eta, phi)
+            return t >= -_ZERO and v >= -_ZERO, t, u, v
+    return False, 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def _LpRmSmLm(x, y, phi):
+    xi = x - math.sin(phi)
+    eta = y - 1.0 + math.cos(phi)
+    rho = math.hypot(xi, eta)
+    theta = math.atan2(eta, xi)
+    if rho >= 2.0:
+        r = math.sqrt(rho * rho - 4.0)
+        u = 2.0 - r
+        t = _mod2pi(theta + math.atan2(r, -2.0))
+        v = _mod2pi(phi - HALF_PI - t)
+        return t >= -_ZERO and u <= _ZERO and v <= _ZERO, t, u, v
+    return False, 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def _LpRmSmRm(x, y, phi):
+    xi = x + math.sin(phi)
+    eta = y - 1.0 - math.cos(phi)
+    rho = math.hypot(-eta, xi)
+    theta = math.atan2(xi, -eta)
+    if rho >= 2.0:
+        t = theta
+        u = 2.0 - rho
+        v = _mod2pi(t + HALF_PI - phi)
+        return t >= -_ZERO and u <= _ZERO and v <= _ZERO, t, u, v
+    return False, 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def _LpRmSLmRp(x, y, phi):
+    xi = x + math.sin(phi)
+    eta = y - 1.0 - math.cos(phi)
+    rho = math.hypot(xi, eta)
+    if rho >= 2.0:
+        u = 4.0 - math.sqrt(rho * rho - 4.0)
+        if u <= _ZERO:
+            t = _mod2pi(math.atan2((4.0 - u) * xi - 2.0 * eta, -2.0 * xi + (u - 4.0) * eta))
+            v = _mod2pi(t - phi)
+            return t >= -_ZERO and v >= -_ZERO, t, u, v
+    return False, 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def _rs_family(fam, x, y, phi, out):
+    """Formula ``fam`` at ``(x, y, phi)``; writes the segment lengths, returns (ok, word)."""
+    out[3] = 0.0
+    out[4] = 0.0
+    if fam == 0:
+        ok, t, u, v = _LpSpLp(x, y, phi)
+        out[0], out[1], out[2] = t, u, v
+        return ok, 14
+    if fam == 1:
+        ok, t, u, v = _LpSpRp(x, y, phi)
+        out[0], out[1], out[2] = t, u, v
+        return ok, 12
+    if fam == 2:
+        ok, t, u, v = _LpRmL(x, y, phi)
+        out[0], out[1], out[2] = t, u, v
+        return ok, 0
+    if fam == 3:
+        ok, t, u, v = _LpRupLumRm(x, y, phi)
+        out[0], out[1], out[2], out[3] = t, u, -u, v
+        return ok, 2
+    if fam == 4:
+        ok, t, u, v = _LpRumLumRp(x, y, phi)
+        out[0], out[1], out[2], out[3] = t, u, u, v
+        return ok, 2
+    if fam == 5:
+        ok, t, u, v = _LpRmSmLm(x, y, phi)
+        out[0], out[1], out[2], out[3] = t, -HALF_PI, u, v
+        return ok, 4
+    if fam == 6:
+        ok, t, u, v = _LpRmSmRm(x, y, phi)
+        out[0], out[1], out[2], out[3] = t, -HALF_PI, u, v
+        return ok, 8
+    if fam == 7:
+        ok, t, u, v = _LpRmSLmRp(x, y, phi)
+        out[0], out[1], out[2], out[3], out[4] = t, -HALF_PI, u, -HALF_PI, v
+        return ok, 16
+    # Families 8-10 are the "backwards" forms of 2, 5 and 6, read in reverse order.
+    if fam == 8:
+        ok, t, u, v = _LpRmL(x, y, phi)
+        out[0], out[1], out[2] = v, u, t
+        return ok, 0
+    if fam == 9:
+        ok, t, u, v = _LpRmSmLm(x, y, phi)
+        out[0], out[1], out[2], out[3] = v, u, -HALF_PI, t
+        return ok, 6
+    ok, t, u, v = _LpRmSmRm(x, y, phi)
+    out[0], out[1], out[2], out[3] = v, u, -HALF_PI, t
+    return ok, 10
+
+
+@njit(cache=True)
+def reeds_shepp_path(x, y, phi):
+    """Shortest unit-radius Reeds-Shepp path from the origin heading 0 to ``(x, y, phi)``.
+
+    Returns ``(length, word, segments)`` with ``segments`` the five signed lengths.
+    """
+    best = np.inf
+    word = -1
+    seg = np.zeros(5)
+    out = np.zeros(5)
+    xb = x * math.cos(phi) + y * math.sin(phi)
+    yb = x * math.sin(phi) - y * math.cos(phi)
+    for fam in range(11):
+        bx = xb if fam >= 8 else x
+        by = yb if fam >= 8 else y
+        # The pose, its time-flip (-x, y, -phi), its reflection (x, -y, -phi) and both:
+        # a flip negates the lengths, a reflection swaps left and right (the next word).
+        for sym in range(4):
+            sx = -1.0 if sym == 1 or sym == 3 else 1.0
+            sy = -1.0 if sym >= 2 else 1.0
+            ok, w = _rs_family(fam, sx * bx, sy * by, sx * sy * phi, out)
+            if not ok:
+                continue
+            L = abs(out[0]) + abs(out[1]) + abs(out[2]) + abs(out[3]) + abs(out[4])
+            if L < best:
+                best = L
+                word = w + (1 if sy < 0 else 0)
+                for q in range(5):
+                    seg[q] = sx * out[q]
+    return best, word, seg
+
+
+@njit(parallel=True, cache=True)
+def reeds_shepp_lengths(x, y, phi):
+    """Vectorised unit-radius Reeds-Shepp lengths from the origin to relative poses."""
+    n = x.shape[0]
+    out = np.empty(n)
+    for m in prange(n):
+        L, _, _ = reeds_shepp_path(x[m], y[m], phi[m])
+        out[m] = L
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Dubins paths of unit turning radius (forward only). Words LSL, RSR, LSR, RSL, RLR, LRL.
+# ---------------------------------------------------------------------------------------------
+
+DUBINS_WORDS = np.array(
+    [[1, 2, 1], [3, 2, 3], [1, 2, 3], [3, 2, 1], [3, 1, 3], [1, 3, 1]], dtype=np.int64
+)
+
+
+@njit(cache=True)
+def _m2p(x):
+    v = np.fmod(x, TWO_PI)
+    return v + TWO_PI if v < 0 else v
+
+
+@njit(cache=True)
+def dubins_path(x, y, phi):
+    """Shortest unit-radius Dubins path from the origin heading 0 to ``(x, y, phi)``.
+
+    Returns ``(length, word, segments)`` with three non-negative segment lengths.
+    """
+    D = math.hypot(x, y)
+    th = _m2p(math.atan2(y, x)) if D > 0 else 0.0
+    a = _m2p(-th)
+    b = _m2p(phi - th)
+    d = D
+    sa, sb, ca, cb = math.sin(a), math.sin(b), math.cos(a), math.cos(b)
+    cab = math.cos(a - b)
+    best = np.inf
+    word = -1
+    seg = np.zeros(3)
+    for w in range(6):
+        ok = True
+        if w == 0:  # LSL
+            tmp = 2.0 + d * d - 2.0 * cab + 2.0 * d * (sa - sb)
+            if tmp < 0:
+                ok = False
+            else:
+                q0 = math.atan2(cb - ca, d + sa - sb)
+                t, p, q = _m2p(-a + q0), math.sqrt(tmp), _m2p(b - q0)
+        elif w == 1:  # RSR
+            tmp = 2.0 + d * d - 2.0 * cab + 2.0 * d * (sb - sa)
+            if tmp < 0:
+                ok = False
+            else:
+                q0 = math.atan2(ca - cb, d - sa + sb)
+                t, p, q = _m2p(a - q0), math.sqrt(tmp), _m2p(-b + q0)
+        elif w == 2:  # LSR
+            tmp = -2.0 + d * d + 2.0 * cab + 2.0 * d * (sa + sb)
+            if tmp < 0:
+                ok = False
+            else:
+                p = math.sqrt(tmp)
+                q0 = math.atan2(-ca - cb, d + sa + sb) - math.atan2(-2.0, p)
+                t, q = _m2p(-a + q0), _m2p(-b + q0)
+        elif w == 3:  # RSL
+            tmp = d * d - 2.0 + 2.0 * cab - 2.0 * d * (sa + sb)
+            if tmp < 0:
+                ok = False
+            else:
+                p = math.sqrt(tmp)
+                q0 = math.atan2(ca + cb, d - sa - sb) - math.atan2(2.0, p)
+                t, q = _m2p(a - q0), _m2p(b - q0)
+        elif w == 4:  # RLR
+            tmp = (6.0 - d * d + 2.0 * cab + 2.0 * d * (sa - sb)) / 8.0
+            if abs(tmp) > 1.0:
+                ok = False
+            else:
+                p = _m2p(TWO_PI - math.acos(tmp))
+                t = _m2p(a - math.atan2(ca - cb, d - sa + sb) + 0.5 * p)
+                q = _m2p(a - b - t + p)
+        else:  # LRL
+            tmp = (6.0 - d * d + 2.0 * cab + 2.0 * d * (sb - sa)) / 8.0
+            if abs(tmp) > 1.0:
+                ok = False
+            else:
+                p = _m2p(TWO_PI - math.acos(tmp))
+                t = _m2p(-a - math.atan2(ca - cb, d + sa - sb) + 0.5 * p)
+                q = _m2p(b - a - t + p)
+        if ok:
+            L = t + p + q
+            if L < best:
+                best = L
+                word = w
+                seg[0], seg[1], seg[2] = t, p, q
+    return best, word, seg
+
+
+@njit(parallel=True, cache=True)
+def dubins_lengths(x, y, phi):
+    """Vectorised unit-radius Dubins lengths from the origin to relative poses."""
+    n = x.shape[0]
+    out = np.empty(n)
+    for m in prange(n):
+        L, _, _ = dubins_path(x[m], y[m], phi[m])
+        out[m] = L
+    return out

@@ -1,0 +1,330 @@
+"""Solving the HJB equation ``1 = |u_x cos + u_y sin| + W |-d u_x sin + d u_y cos + u_theta|``.
+
+Two schemes, both monotone Gauss-Seidel sweeps in the 8 alternating orders, periodic in theta,
+never updating inadmissible nodes, taking the min with the previous value, stopping when a pass
+changes no value by more than ``tol``:
+
+``"semi_lagrangian"`` (default)
+    ``u(s) = min_c [tau + I[u](Phi_c(s, tau))]`` with the exact flow ``Phi_c`` of each control,
+    trilinear ``I`` and ``tau`` of ``tau_cells`` cells, started from the exact local value near the
+    goal. About +0.5% mean error against the exact Reeds-Shepp time on 101 x 101 x 72.
+``"paper"``
+    The first-order upwind update of the paper, with the absolute values ``|A|/dx, |B|/dy`` that its
+    printed formula drops, started from zero at the goal's nearest node. It overestimates the
+    time (about +15% mean on 121 x 121 x 72) and converges slowly under refinement.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+from tqdm.auto import tqdm
+
+from . import kernels
+from .car import Car
+from .exact import free_space_time
+from .goal import Goal
+from .grid import Grid
+from .workspace import Workspace
+
+SCHEMES = ("semi_lagrangian", "paper")
+# The "large number" admissible nodes start from, and the value above which a node counts as
+# unreachable: stencils that mix in the large number leave values far above any true time.
+LARGE = 1e6
+UNREACHABLE = 1e3
+ORDERS = [(si, sj, sk) for si in (1, -1) for sj in (1, -1) for sk in (1, -1)]
+
+
+@dataclass(frozen=True)
+class SolveInfo:
+    """What a solve did: scheme and its parameters, passes, residuals and timings."""
+
+    scheme: str
+    tol: float
+    iterations: int
+    converged: bool
+    residuals: tuple[float, ...]
+    seconds: float
+    mask_seconds: float
+    threads: int
+    init_radius: float
+    tau: float
+    node_updates: int = 0
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def ns_per_node_update(self) -> float:
+        return 1e9 * (self.seconds - self.mask_seconds) / max(self.node_updates, 1)
+
+    def to_dict(self) -> dict:
+        return {
+            "scheme": self.scheme,
+            "tol": self.tol,
+            "iterations": self.iterations,
+            "converged": self.converged,
+            "residuals": list(self.residuals),
+            "seconds": self.seconds,
+            "mask_seconds": self.mask_seconds,
+            "threads": self.threads,
+            "init_radius": self.init_radius,
+            "tau": self.tau,
+            "node_updates": self.node_updates,
+            "extra": dict(self.extra),
+        }
+
+
+def running_cost(controls: np.ndarray, energy_weight: float = 0.0, mass: float = 1.0, inertia: float = 1.0) -> np.ndarray:
+    """Cost rate ``lambda + (1 - lambda) E(v, omega)`` with ``E = m v^2 / 2 + I omega^2 / 2``.
+
+    ``energy_weight`` is ``1 - lambda``: 0 gives the time-optimal cost 1.
+    """
+    v, w = controls[:, 0], controls[:, 1]
+    energy = 0.5 * mass * v**2 + 0.5 * inertia * w**2
+    return (1.0 - energy_weight) + energy_weight * energy
+
+
+def _validate_goal(car: Car, grid: Grid, workspace: Workspace, goal: Goal) -> None:
+    if not grid.contains(goal.x, goal.y):
+        raise ValueError(
+            f"goal position ({goal.x}, {goal.y}) lies outside the grid's extent "
+            f"x in {grid.xlim}, y in {grid.ylim}"
+        )
+    if workspace.collides(car, goal.x, goal.y, goal.theta):
+        raise ValueError(
+            f"goal pose ({goal.x}, {goal.y}, {goal.theta}) is inadmissible: the car there meets an "
+            "obstacle or a wall (or comes within the workspace margin of one)"
+        )
+
+
+def _clearance(car: Car, workspace: Workspace, goal: Goal) -> float:
+    """Radius of the largest disk around the goal's rear axle free of obstacles and walls."""
+    import shapely
+
+    gx, gy = car.rear_axle(goal.x, goal.y, goal.theta)
+    x0, x1, y0, y1 = workspace._inner_bounds()
+    wall = min(gx - x0, x1 - gx, gy - y0, y1 - gy)
+    union = workspace.obstacle_union
+    obstacle = np.inf if union.is_empty else shapely.distance(shapely.Point(gx, gy), union)
+    return float(max(min(wall, obstacle), 0.0)) - goal.position_tol
+
+
+def _initialise(car, grid, workspace, goal, mask, u, fixed, init_radius):
+    """Zero on the target set; the exact free-space value where it is provably the true value.
+
+    The free-space optimal path from a node keeps the rear axle within ``(L + |r - g|) / 2`` of
+    the goal's (``L`` its length) and the footprint within that plus ``car.reach``; where this
+    is at most ``init_radius`` and the disk of that radius plus reach is free, the free-space
+    optimum is admissible, hence optimal in the workspace too.
+    """
+    X, Y, T = grid.nodes()
+    in_target = goal.contains(X, Y, T) & mask
+    radius = max(0.0, min(init_radius, _clearance(car, workspace, goal) - car.reach))
+    if radius > 0:
+        near = (np.hypot(X - goal.x, Y - goal.y) <= 2 * radius + 2 * car.d + goal.position_tol) & mask
+        idx = np.nonzero(near)
+        starts = np.stack([X[idx], Y[idx], T[idx]], axis=-1)
+        samples = goal.samples()
+        local = np.min(free_space_time(car, starts[:, None, :], samples[None, :, :]), axis=1)
+        rx, ry = car.rear_axle(starts[:, 0], starts[:, 1], starts[:, 2])
+        gx, gy = car.rear_axle(goal.x, goal.y, goal.theta)
+        # Every point p of a path of length L from r to g has |p - r| + |p - g| <= L, so
+        # |p - g| <= (L + |r - g|) / 2: the path stays within the proven-free disk.
+        keep = 0.5 * (local + np.hypot(rx - gx, ry - gy)) <= radius
+        sel = tuple(a[keep] for a in idx)
+        u[sel[2], sel[0], sel[1]] = local[keep]
+        fixed[sel[2], sel[0], sel[1]] = True
+    tgt = np.nonzero(in_target)
+    u[tgt[2], tgt[0], tgt[1]] = 0.0
+    fixed[tgt[2], tgt[0], tgt[1]] = True
+    if not fixed[mask.transpose(2, 0, 1)].any():
+        # A point goal between nodes with no exact start: seed its nearest node, as the paper does.
+        i, j, k = grid.nearest(goal.x, goal.y, goal.theta)
+        if not mask[i, j, k]:
+            raise ValueError(
+                f"the grid node nearest the goal ({goal.x}, {goal.y}, {goal.theta}) is inadmissible; "
+                "refine the grid or move the goal"
+            )
+        u[k, i, j] = 0.0
+        fixed[k, i, j] = True
+    return radius
+
+
+def _paper_tables(car: Car, grid: Grid):
+    dx, dy, dt = grid.spacing
+    th = grid.theta[:, None]
+    v, w = car.control_set.T
+    A = v * np.cos(th) - w * car.W * car.d * np.sin(th)
+    B = v * np.sin(th) + w * car.W * car.d * np.cos(th)
+    cx = np.abs(A) / dx
+    cy = np.abs(B) / dy
+    ct = np.abs(w) * car.W / dt + 0 * th
+    return (cx, cy, ct, np.sign(A).astype(np.int64), np.sign(B).astype(np.int64), (np.sign(w) + 0 * th).astype(np.int64))
+
+
+def _semi_lagrangian_tables(car: Car, grid: Grid, tau: float):
+    dx, dy, dt = grid.spacing
+    nt = grid.shape[2]
+    controls = car.control_set
+    states = np.stack([np.zeros(nt), np.zeros(nt), grid.theta], axis=-1)
+    feet = car.flow(states[:, None, :], controls[None, :, :], tau)  # (nt, nc, 3)
+    fi = feet[..., 0] / dx
+    fj = feet[..., 1] / dy
+    fk = (feet[..., 2] - grid.theta[:, None]) / dt
+    oi, oj, ok = (np.floor(f).astype(np.int64) for f in (fi, fj, fk))
+    wx, wy, wt = fi - oi, fj - oj, fk - ok
+    # Round off fractions within 1e-9 of a node so exact hits read one node, not two.
+    for w, o in ((wx, oi), (wy, oj), (wt, ok)):
+        hi = w > 1 - 1e-9
+        o[hi] += 1
+        w[hi] = 0.0
+        w[w < 1e-9] = 0.0
+    return oi, oj, ok, wx, wy, wt
+
+
+def solve(
+    car: Car | None = None,
+    grid: Grid | None = None,
+    goal=(0.5, 0.5, 0.0),
+    workspace: Workspace | None = None,
+    scheme: str = "semi_lagrangian",
+    tol: float = 1e-6,
+    max_iterations: int = 2000,
+    init_radius: float | None = None,
+    tau_cells: float = 2.0,
+    energy_weight: float = 0.0,
+    threads: int | None = None,
+    quiet: bool = False,
+):
+    """Solve for the time-to-go ``u`` of ``car`` on ``grid`` to ``goal``.
+
+    Parameters
+    ----------
+    car, grid : Car, Grid
+        Defaults: the paper's car and a 101 x 101 x 72 grid on ``[-1, 1]^2``.
+    goal : Goal or (x, y, theta) or (x, y, theta, position_tol, heading_tol)
+        The target pose or set. Must be admissible and inside the grid.
+    workspace : Workspace, optional
+        Walls and obstacles; default walls on the grid's extent and no obstacles.
+    scheme : {"semi_lagrangian", "paper"}
+    tol : float
+        Stop when a pass changes no value by more than this (sup norm).
+    init_radius : float, optional
+        Nodes whose exact free-space time is at most this start at that value (it is the true
+        value there; the radius shrinks to what the goal's clearance proves). Default 0.4 for
+        ``"semi_lagrangian"`` and 0 for ``"paper"`` (zero at the goal's nearest node, as written).
+    tau_cells : float
+        Semi-Lagrangian step: the fastest control moves this many cells in one step.
+    energy_weight : float
+        ``1 - lambda`` of the running cost ``lambda + (1 - lambda) E(v, omega)`` (semi-Lagrangian
+        only); 0 is the time-optimal problem.
+    threads : int, optional
+        Numba threads (default: all).
+    quiet : bool
+        No progress bar (one is shown for solves longer than a second otherwise).
+
+    Returns
+    -------
+    ValueFunction
+    """
+    from .value_function import ValueFunction
+
+    t_start = time.perf_counter()
+    car = Car() if car is None else car
+    grid = Grid() if grid is None else grid
+    goal = Goal.coerce(goal)
+    workspace = Workspace.free(grid) if workspace is None else workspace
+    if scheme not in SCHEMES:
+        raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
+    if not (np.isfinite(tol) and tol > 0):
+        raise ValueError(f"tol must be a positive number, got {tol!r}")
+    if not (np.isfinite(tau_cells) and tau_cells > 0):
+        raise ValueError(f"tau_cells must be a positive number, got {tau_cells!r}")
+    if not 0.0 <= energy_weight < 1.0:
+        raise ValueError(f"energy_weight must be in [0, 1), got {energy_weight!r}")
+    if energy_weight and scheme != "semi_lagrangian":
+        raise ValueError("energy_weight needs scheme='semi_lagrangian'")
+    if init_radius is None:
+        init_radius = 0.4 if scheme == "semi_lagrangian" else 0.0
+    if energy_weight:
+        init_radius = 0.0  # the free-space time is not the energy-weighted value
+    grid.check_memory()
+    _validate_goal(car, grid, workspace, goal)
+
+    mask = workspace.admissible_mask(car, grid)
+    mask_seconds = time.perf_counter() - t_start
+    nx, ny, nt = grid.shape
+    fixed = np.ascontiguousarray(~mask.transpose(2, 0, 1))
+    u = np.full((nt, nx, ny), kernels.BIG)
+    # Admissible nodes start at a large number, inadmissible ones at +inf (BIG), as in the paper.
+    # An update needs all of its stencil (3 upwind neighbours, or 8 interpolation corners): from
+    # +inf a front thinner than the stencil would never advance; from a large number the values
+    # fall to the fixed point, while obstacles stay impassable.
+    u[~fixed] = LARGE
+    if scheme == "paper":
+        # The outermost nodes are never updated: they hold the car inside the domain.
+        fixed[:, 0, :] = fixed[:, -1, :] = fixed[:, :, 0] = fixed[:, :, -1] = True
+    radius = _initialise(car, grid, workspace, goal, mask, u, fixed, init_radius)
+
+    threads = numba.get_num_threads() if threads is None else int(threads)
+    previous_threads = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    dx, dy, dt = grid.spacing
+    if scheme == "paper":
+        tables = _paper_tables(car, grid)
+        tau = 0.0
+        active = np.ones(u.shape, dtype=np.bool_)
+        wake = 0.1 * tol
+
+        def sweep(order):
+            r = kernels.paper_sweep(u, fixed, active, *tables, *order, threads, wake)
+            if r < tol:
+                # Confirm on every node: a node left asleep (below ``wake``, or through a race
+                # between chunks) must not end the solve early.
+                active[:] = True
+                r = max(r, kernels.paper_sweep(u, fixed, active, *tables, *order, threads, wake))
+            return r
+
+    else:
+        controls = car.control_set
+        speed_cells = max(1.0 / min(dx, dy), car.W / dt)
+        tau = tau_cells / speed_cells
+        cost = tau * running_cost(controls, energy_weight)
+        tables = _semi_lagrangian_tables(car, grid, tau)
+
+        def sweep(order):
+            return kernels.semi_lagrangian_sweep(u, fixed, cost, *tables, *order, threads)
+
+    residuals = []
+    free_nodes = int((~fixed).sum())
+    converged = False
+    try:
+        with tqdm(total=None, desc=f"HJB sweep ({scheme})", unit="pass", delay=1.0, disable=quiet, leave=False) as bar:
+            for n in range(max_iterations):
+                r = float(sweep(ORDERS[n % 8]))
+                residuals.append(r)
+                bar.update(1)
+                bar.set_postfix(residual=f"{r:.2e}")
+                if r < tol:
+                    converged = True
+                    break
+    finally:
+        numba.set_num_threads(previous_threads)
+    u[u >= UNREACHABLE] = np.inf
+    info = SolveInfo(
+        scheme=scheme,
+        tol=float(tol),
+        iterations=len(residuals),
+        converged=converged,
+        residuals=tuple(residuals),
+        seconds=time.perf_counter() - t_start,
+        mask_seconds=mask_seconds,
+        threads=threads,
+        init_radius=float(radius),
+        tau=float(tau),
+        node_updates=free_nodes * len(residuals),
+        extra={"tau_cells": tau_cells, "energy_weight": energy_weight},
+    )
+    return ValueFunction(car=car, grid=grid, goal=goal, workspace=workspace, theta_major=u, info=info)

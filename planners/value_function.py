@@ -1,0 +1,314 @@
+"""The solved value function: time-to-go, its gradient, optimal controls and rollouts."""
+
+from __future__ import annotations
+
+import json
+import os
+import struct
+import tempfile
+import zipfile
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from . import kernels
+from .car import Car
+from .exact import flow_rows, free_space_path, free_space_time
+from .goal import Goal
+from .grid import Grid
+from .workspace import Workspace
+
+FORMAT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class Rollout:
+    """A trajectory: ``states[n]`` at ``times[n]``; ``controls[n]`` acts from ``times[n]`` on."""
+
+    times: np.ndarray
+    states: np.ndarray
+    controls: np.ndarray
+    reached: bool
+    collided: bool
+
+    @property
+    def time(self) -> float:
+        """Duration of the trajectory."""
+        return float(self.times[-1])
+
+    @property
+    def kink_indices(self) -> np.ndarray:
+        """Indices into ``states`` where the driving direction reverses."""
+        v = self.controls[:, 0]
+        moving = np.nonzero(v != 0)[0]
+        flips = moving[1:][np.sign(v[moving[1:]]) != np.sign(v[moving[:-1]])]
+        return flips
+
+    @property
+    def kinks(self) -> int:
+        """Number of direction reversals (cusps) along the path."""
+        return int(len(self.kink_indices))
+
+
+class ValueFunction:
+    """Time-to-go ``u(x, y, theta)`` on a grid, with what is needed to act on it.
+
+    Build one with :func:`planners.solve` or :meth:`load`. ``values`` has ``grid.shape``
+    (``np.inf`` at unreachable and inadmissible nodes).
+    """
+
+    def __init__(self, car: Car, grid: Grid, goal: Goal, workspace: Workspace, theta_major: np.ndarray, info=None):
+        self.car = car
+        self.grid = grid
+        self.goal = goal
+        self.workspace = workspace
+        self._u = theta_major  # (nt, nx, ny): each heading slice contiguous for the kernels
+        self.info = info
+        self._collision_space = replace(workspace, margin=0.0)
+        dx, dy, dt = grid.spacing
+        # The lookahead compares values one scheme step ahead: far enough that interpolation
+        # noise does not decide, near enough to be the scheme's own policy.
+        self.lookahead = float(getattr(info, "tau", 0.0) or 1.5 / max(1.0 / min(dx, dy), car.W / dt))
+
+    # -- values ------------------------------------------------------------------------------
+    @property
+    def values(self) -> np.ndarray:
+        """``u`` at the nodes, shape ``grid.shape`` (a view)."""
+        return self._u.transpose(1, 2, 0)
+
+    def time_to_go(self, x, y, theta, check_collision: bool = True) -> np.ndarray:
+        """Interpolated optimal time to the goal (``np.inf`` where unreachable or inadmissible).
+
+        Trilinear between nodes, periodic in theta; ``inf`` if any interpolation corner is
+        unreachable. With ``check_collision`` poses whose footprint meets an obstacle or wall
+        are ``inf`` too.
+        """
+        x, y, theta = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x, y, theta)))
+        shape = x.shape
+        dx, dy, dt = self.grid.spacing
+        out = kernels.interpolate(
+            self._u, self.grid.xlim[0], self.grid.ylim[0], dx, dy, dt,
+            np.ascontiguousarray(x.ravel()), np.ascontiguousarray(y.ravel()), np.ascontiguousarray(theta.ravel()),
+        )
+        out[out >= kernels.REACHABLE] = np.inf
+        out = out.reshape(shape)
+        if check_collision:
+            out = np.where(self._collision_space.collides(self.car, x, y, theta), np.inf, out)
+        return out if shape else float(out)
+
+    def gradient(self, x, y, theta) -> np.ndarray:
+        """``(u_x, u_y, u_theta)`` by central differences of the interpolant, shape ``(..., 3)``."""
+        x, y, theta = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x, y, theta)))
+        steps = [0.5 * h for h in self.grid.spacing]
+        parts = []
+        for axis, h in enumerate(steps):
+            e = np.zeros(3)
+            e[axis] = h
+            plus = self.time_to_go(x + e[0], y + e[1], theta + e[2], check_collision=False)
+            minus = self.time_to_go(x - e[0], y - e[1], theta - e[2], check_collision=False)
+            parts.append((plus - minus) / (2 * h))
+        return np.stack(np.broadcast_arrays(*parts), axis=-1)
+
+    # -- controls ------------------------------------------------------------------------------
+    def lookahead_values(self, x, y, theta) -> np.ndarray:
+        """``tau + u(Phi_c(s, tau))`` for every control ``c``, shape ``(..., n_controls)``."""
+        states = np.stack(np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x, y, theta))), axis=-1)
+        controls = self.car.control_set
+        feet = self.car.flow(states[..., None, :], controls, self.lookahead)
+        return self.lookahead + self.time_to_go(feet[..., 0], feet[..., 1], feet[..., 2], check_collision=False)
+
+    def control(self, x, y, theta, method: str = "lookahead") -> np.ndarray:
+        """The optimal control ``(v, omega)`` at poses, shape ``(..., 2)``.
+
+        ``"lookahead"``: the control whose one-step foot has the least time-to-go (the scheme's
+        own minimiser). ``"sign"``: the paper's rule ``v = -sign(u_x cos + u_y sin)``,
+        ``omega = -sign(-d u_x sin + d u_y cos + u_theta)`` on the interpolated gradient.
+        """
+        if method == "lookahead":
+            q = self.lookahead_values(x, y, theta)
+            return self.car.control_set[np.argmin(q, axis=-1)]
+        if method == "sign":
+            g = self.gradient(x, y, theta)
+            th = np.asarray(theta, dtype=float)
+            c, s = np.cos(th), np.sin(th)
+            v = -np.sign(g[..., 0] * c + g[..., 1] * s)
+            w = -np.sign(self.car.d * (-g[..., 0] * s + g[..., 1] * c) + g[..., 2])
+            if self.car.controls != "box":
+                v = np.where(v == 0, 1.0, v)
+            if self.car.controls == "dubins":
+                v = np.ones_like(v)
+            return np.nan_to_num(np.stack([v, w], axis=-1))
+        raise ValueError(f"method must be 'lookahead' or 'sign', got {method!r}")
+
+    def _keep_direction(self, s, best, previous, hysteresis: float) -> np.ndarray:
+        if previous[0] == 0 or best[0] == previous[0]:
+            return best
+        q = self.lookahead_values(*s)
+        controls = self.car.control_set
+        same = controls[:, 0] == previous[0]
+        if q[same].min() <= q.min() + hysteresis * self.lookahead:
+            return controls[same][np.argmin(q[same])]
+        return best
+
+    def handover_path(self, state, radius: float) -> np.ndarray | None:
+        """The exact free-space manoeuvre to the goal pose if it is shorter than ``radius`` and
+        collision-free (checked every 5 mm of travel), as rows ``(v, omega, duration)``."""
+        state = np.asarray(state, dtype=float)
+        if free_space_time(self.car, state, self.goal.pose) > radius:
+            return None
+        rows = free_space_path(self.car, state, self.goal.pose)
+        states, _, _ = flow_rows(self.car, state, rows, 0.005)
+        if len(states) and self._collision_space.collides(self.car, states[:, 0], states[:, 1], states[:, 2]).any():
+            return None
+        return rows
+
+    def rollout(
+        self,
+        start,
+        dt: float = 0.01,
+        max_time: float | None = None,
+        handover: float = 0.1,
+        method: str = "lookahead",
+        hysteresis: float = 0.1,
+    ) -> Rollout:
+        """Drive from ``start`` by the optimal control, integrating each step exactly.
+
+        Within ``handover`` (time) of the goal pose it switches to the exact free-space path,
+        if that path is collision-free: greedy steps on an interpolated ``u`` dither near the
+        goal. Stops on reaching the goal set, on a collision, on an unreachable pose, or after
+        ``max_time`` (default ``2 u(start) + 1``). Reversing costs no time in this model, so
+        where going on in the same direction is within ``hysteresis`` lookahead steps' worth of
+        ``u`` of the best control, the car keeps its direction instead of dithering.
+        """
+        s = np.asarray(start, dtype=float).reshape(3)
+        if not np.all(np.isfinite(s)):
+            raise ValueError(f"start must be a finite pose (x, y, theta), got {start!r}")
+        u0 = self.time_to_go(*s)
+        if max_time is None:
+            max_time = 2 * u0 + 1 if np.isfinite(u0) else 0.0
+        states, controls, times = [s], [], [0.0]
+        reached = bool(self.goal.contains(*s))
+        collided = bool(self._collision_space.collides(self.car, *s))
+        t = 0.0
+        while not (reached or collided) and t < max_time:
+            rows = self.handover_path(s, handover) if handover > 0 else None
+            if rows is not None:
+                path, ctrl, steps = flow_rows(self.car, s, rows, dt)
+                inside = self.goal.contains(path[:, 0], path[:, 1], path[:, 2])
+                end = int(np.argmax(inside)) + 1 if inside.any() else len(path)
+                end = len(path) if self.goal.is_point else end
+                states.extend(path[:end])
+                controls.extend(ctrl[:end])
+                times.extend(t + np.cumsum(steps[:end]))
+                reached = True
+                break
+            if not np.isfinite(self.time_to_go(*s, check_collision=False)):
+                break
+            c = self.control(*s, method=method)
+            if method == "lookahead" and controls:
+                c = self._keep_direction(s, c, controls[-1], hysteresis)
+            s = self.car.flow(s, c, dt)
+            t += dt
+            states.append(s)
+            controls.append(c)
+            times.append(t)
+            collided = bool(self._collision_space.collides(self.car, *s))
+            reached = bool(self.goal.contains(*s))
+        return Rollout(
+            times=np.asarray(times),
+            states=np.asarray(states).reshape(-1, 3),
+            controls=np.asarray(controls, dtype=float).reshape(-1, 2),
+            reached=reached and not collided,
+            collided=collided,
+        )
+
+    # -- persistence ---------------------------------------------------------------------------
+    def metadata(self) -> dict:
+        return {
+            "format_version": FORMAT_VERSION,
+            "car": self.car.to_dict(),
+            "grid": self.grid.to_dict(),
+            "goal": self.goal.to_dict(),
+            "workspace": self.workspace.to_dict(),
+            "info": None if self.info is None else self.info.to_dict(),
+        }
+
+    def save(self, path) -> Path:
+        """Write an uncompressed ``.npz`` (values and JSON metadata) atomically."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+        try:
+            with os.fdopen(fd, "wb") as f:
+                np.savez(f, values=np.ascontiguousarray(self._u), meta=np.array(json.dumps(self.metadata())))
+            os.replace(tmp, path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+        return path
+
+    @classmethod
+    def load(cls, path, mmap: bool = True, **expected) -> "ValueFunction":
+        """Read a file written by :meth:`save`.
+
+        ``mmap`` maps the values read-only instead of reading them (processes share the pages).
+        Keyword arguments ``car``, ``grid``, ``goal``, ``workspace`` are checked against the
+        file's: a mismatch, a newer format or a damaged file raises ``ValueError``.
+        """
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                meta = json.loads(str(data["meta"]))
+                values = _mmap_member(path, "values") if mmap else data["values"]
+        except (OSError, ValueError, KeyError, zipfile.BadZipFile, json.JSONDecodeError, EOFError) as err:
+            raise ValueError(f"{path} is not a readable value-function file: {err}") from err
+        version = meta.get("format_version")
+        if not isinstance(version, int) or version > FORMAT_VERSION:
+            raise ValueError(
+                f"{path} has format version {version!r}; this version of hjcar reads up to {FORMAT_VERSION}"
+            )
+        try:
+            car = Car(**{**meta["car"], "footprint": tuple(map(tuple, meta["car"]["footprint"]))})
+            grid = Grid(shape=tuple(meta["grid"]["shape"]), xlim=tuple(meta["grid"]["xlim"]), ylim=tuple(meta["grid"]["ylim"]))
+            goal = Goal(**meta["goal"])
+            ws = meta["workspace"]
+            workspace = Workspace(bounds=tuple(ws["bounds"]), obstacles=tuple(tuple(map(tuple, o)) for o in ws["obstacles"]), margin=ws["margin"])
+        except (KeyError, TypeError) as err:
+            raise ValueError(f"{path} has incomplete metadata: {err}") from err
+        found = {"car": car, "grid": grid, "goal": goal, "workspace": workspace}
+        for name, want in expected.items():
+            if name not in found:
+                raise TypeError(f"load() got an unexpected keyword argument {name!r}")
+            if want is not None and want != found[name]:
+                raise ValueError(f"{path} was made for {name}={found[name]!r}, not {want!r}")
+        if values.shape != (grid.shape[2], grid.shape[0], grid.shape[1]):
+            raise ValueError(f"{path} holds values of shape {values.shape}, not the grid's {grid.shape}")
+        info = None
+        if meta.get("info"):
+            from .solver import SolveInfo
+
+            i = dict(meta["info"])
+            i["residuals"] = tuple(i["residuals"])
+            info = SolveInfo(**i)
+        return cls(car=car, grid=grid, goal=goal, workspace=workspace, theta_major=values, info=info)
+
+
+def _mmap_member(path: Path, name: str) -> np.ndarray:
+    """Memory-map an uncompressed ``.npy`` member of an ``.npz`` file."""
+    with zipfile.ZipFile(path) as zf:
+        info = zf.getinfo(name + ".npy")
+    if info.compress_type != zipfile.ZIP_STORED:
+        with np.load(path) as data:
+            return data[name]
+    with open(path, "rb") as f:
+        f.seek(info.header_offset)
+        local = f.read(30)
+        name_len, extra_len = struct.unpack("<HH", local[26:30])
+        f.seek(info.header_offset + 30 + name_len + extra_len)
+        version = np.lib.format.read_magic(f)
+        reader = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+        shape, fortran, dtype = reader(f)
+        offset = f.tell()
+    return np.memmap(path, dtype=dtype, mode="r", offset=offset, shape=shape, order="F" if fortran else "C")

@@ -1,0 +1,57 @@
+import numpy as np
+import pytest
+
+from planners import Car, Grid, solve
+
+GOAL = (0.5, 0.5, 0.0)
+
+
+@pytest.fixture(scope="session")
+def car():
+    return Car()
+
+
+@pytest.fixture(scope="session")
+def free_vf(car):
+    """The paper's free-space problem, accurate scheme, 101 x 101 x 72."""
+    return solve(car, Grid((101, 101, 72)), goal=GOAL, quiet=True)
+
+
+def reeds_shepp_oracle(car, starts, goal):
+    """OMPL's exact Reeds-Shepp length between rear-axle poses, radius 1/W."""
+    ob = pytest.importorskip("ompl.base")
+    space = ob.ReedsSheppStateSpace(1.0 / car.W)
+    return _ompl_distances(space, car, starts, goal)
+
+
+def dubins_oracle(car, starts, goal):
+    ob = pytest.importorskip("ompl.base")
+    space = ob.DubinsStateSpace(1.0 / car.W)
+    return _ompl_distances(space, car, starts, goal)
+
+
+def _ompl_distances(space, car, starts, goal):
+    a, b = space.allocState(), space.allocState()
+    gx, gy = car.rear_axle(goal[0], goal[1], goal[2])
+    b.setX(gx), b.setY(gy), b.setYaw(goal[2])
+    out = []
+    for x, y, th in np.asarray(starts, dtype=float).reshape(-1, 3):
+        rx, ry = car.rear_axle(x, y, th)
+        a.setX(rx), a.setY(ry), a.setYaw(th)
+        out.append(space.distance(a, b))
+    return np.array(out)
+
+
+def interior_starts(rng, n, car, goal=GOAL, clearance=0.08, min_time=0.3):
+    """Random starts whose free-space optimal path keeps the car ``clearance`` from the walls."""
+    from planners import free_space_states, free_space_time
+
+    out = []
+    while len(out) < n:
+        s = np.array([rng.uniform(-0.8, 0.9), rng.uniform(-0.8, 0.9), rng.uniform(0, 2 * np.pi)])
+        if free_space_time(car, s, np.array(goal)) < min_time:
+            continue
+        corners = car.footprint_at(*free_space_states(car, s, np.array(goal)).T)
+        if np.abs(corners).max() < 1.0 - clearance:
+            out.append(s)
+    return np.array(out)

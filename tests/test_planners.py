@@ -1,0 +1,313 @@
+"""The solver against exact truth: Reeds-Shepp and Dubins lengths, identities, symmetries."""
+
+import json
+import zipfile
+
+import numpy as np
+import pytest
+
+from conftest import GOAL, dubins_oracle, interior_starts, reeds_shepp_oracle
+from planners import Car, Goal, Grid, ValueFunction, Workspace, free_space_path, free_space_time, solve
+from planners.value_function import FORMAT_VERSION
+
+
+# -- model ------------------------------------------------------------------------------------
+def test_flow_is_the_exact_solution_of_the_equations_of_motion(car):
+    from scipy.integrate import solve_ivp
+
+    rng = np.random.default_rng(0)
+    for v, w in car.control_set:
+        s0 = np.array([rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(0, 6)])
+        sol = solve_ivp(lambda t, s: car.velocity(s, (v, w)), (0, 0.7), s0, rtol=1e-11, atol=1e-12)
+        np.testing.assert_allclose(car.flow(s0, (v, w), 0.7), sol.y[:, -1], atol=1e-8)
+
+
+def test_free_space_paths_end_at_the_goal_in_the_exact_time(car):
+    rng = np.random.default_rng(1)
+    for controls in ("box", "dubins"):
+        c = Car(controls=controls)
+        for _ in range(50):
+            s = np.array([rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(0, 6)])
+            rows = free_space_path(c, s, np.array(GOAL))
+            end = s
+            for v, w, t in rows:
+                end = c.flow(end, (v, w), t)
+            np.testing.assert_allclose(end[:2], GOAL[:2], atol=1e-9)
+            assert abs(np.angle(np.exp(1j * (end[2] - GOAL[2])))) < 1e-9
+            assert rows[:, 2].sum() == pytest.approx(free_space_time(c, s, np.array(GOAL)), abs=1e-12)
+
+
+def test_free_space_time_matches_ompl_reeds_shepp_and_dubins(car):
+    rng = np.random.default_rng(2)
+    starts = np.stack([rng.uniform(-1, 1, 500), rng.uniform(-1, 1, 500), rng.uniform(-7, 7, 500)], -1)
+    np.testing.assert_allclose(free_space_time(car, starts, np.array(GOAL)), reeds_shepp_oracle(car, starts, GOAL), atol=1e-9)
+    dub = Car(controls="dubins")
+    np.testing.assert_allclose(free_space_time(dub, starts, np.array(GOAL)), dubins_oracle(dub, starts, GOAL), atol=1e-9)
+
+
+def test_free_space_time_matches_rsplan():
+    rsplan = pytest.importorskip("rsplan")
+    car = Car(d=0.0)
+    rng = np.random.default_rng(3)
+    for _ in range(100):
+        s = (rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-3, 3))
+        ref = rsplan.path(s, GOAL, 1 / car.W, 0.0, 0.05, length_tolerance=0).total_length
+        assert free_space_time(car, np.array(s), np.array(GOAL)) == pytest.approx(ref, abs=1e-9)
+
+
+def test_rear_axle_identity_between_d_and_zero(car):
+    """u_d(s) is u_0 at the rear-axle pose: the paper's d terms cancel."""
+    rng = np.random.default_rng(4)
+    s = np.stack([rng.uniform(-1, 1, 200), rng.uniform(-1, 1, 200), rng.uniform(0, 6, 200)], -1)
+    car0 = Car(d=0.0)
+    rear = np.stack([*car.rear_axle(s[:, 0], s[:, 1], s[:, 2]), s[:, 2]], -1)
+    goal_rear = np.array([*car.rear_axle(*GOAL), GOAL[2]])
+    np.testing.assert_allclose(free_space_time(car, s, np.array(GOAL)), free_space_time(car0, rear, goal_rear), atol=1e-12)
+
+
+# -- admissibility ----------------------------------------------------------------------------
+COURSE = Workspace(
+    obstacles=(
+        ((0.1, -0.6), (0.2, -0.6), (0.2, 0.3), (0.1, 0.3)),
+        ((-0.6, 0.1), (-0.1, 0.1), (-0.1, 0.2), (-0.6, 0.2)),
+        ((0.5, -0.9), (0.9, -0.5), (0.6, -0.2), (0.55, -0.6), (0.3, -0.7)),  # not convex
+    )
+)
+
+
+@pytest.mark.parametrize("footprint", [None, ((-0.07, -0.04), (0.07, -0.04), (0.07, 0.04), (0.0, 0.0), (-0.07, 0.04))])
+def test_admissibility_mask_agrees_with_shapely_and_pymunk(footprint):
+    from hjenv.physics import CollisionWorld
+
+    car = Car(footprint=footprint)
+    grid = Grid((81, 81, 48))
+    mask = COURSE.admissible_mask(car, grid)
+    rng = np.random.default_rng(5)
+    n = 3000
+    i, j, k = rng.integers(0, 81, n), rng.integers(0, 81, n), rng.integers(0, 48, n)
+    x, y, th = grid.x[i], grid.y[j], grid.theta[k]
+    direct = ~COURSE.collides(car, x, y, th)
+    world = CollisionWorld(car, COURSE)
+    physics = ~world.collides_many(np.stack([x, y, th], -1))
+    assert 0.2 < mask[i, j, k].mean() < 0.9  # both kinds of node are sampled
+    assert np.array_equal(mask[i, j, k], direct)
+    assert np.array_equal(mask[i, j, k], physics)
+
+
+def test_margin_grows_obstacles(car):
+    grid = Grid((61, 61, 24))
+    assert COURSE.admissible_mask(car, grid).sum() > Workspace(obstacles=COURSE.obstacles, margin=0.02).admissible_mask(car, grid).sum()
+
+
+# -- solver against the oracle ---------------------------------------------------------------
+def test_goal_line_is_exact_distance(free_vf):
+    """u(x, y_f, theta_f) = |x - x_f|: drive straight in, forwards or backwards."""
+    x = np.linspace(-0.5, 0.8, 27)
+    u = free_vf.time_to_go(x, 0.5, 0.0)
+    np.testing.assert_allclose(u, np.abs(x - 0.5), atol=1e-9)
+
+
+def test_paper_scheme_goal_line_is_exact(car):
+    vf = solve(car, Grid((101, 101, 36)), goal=GOAL, scheme="paper", quiet=True)
+    x = vf.grid.x[(vf.grid.x > -0.5) & (vf.grid.x < 0.8)]
+    near = np.abs(x - 0.5) <= 0.3
+    u = vf.time_to_go(x, 0.5, 0.0)
+    np.testing.assert_allclose(u[near], np.abs(x - 0.5)[near], atol=1e-6)
+    # Farther out its numerical diffusion finds slightly shorter "paths" off the line.
+    np.testing.assert_allclose(u, np.abs(x - 0.5), rtol=0.01)
+
+
+def test_in_place_rotation_for_d_zero():
+    """With d = 0 the centre can stay put: turning by dtheta takes dtheta / W."""
+    car = Car(d=0.0, R=0.04, footprint=((-0.04, -0.04), (0.04, -0.04), (0.04, 0.04), (-0.04, 0.04)))
+    vf = solve(car, Grid((81, 81, 72)), goal=(0.0, 0.0, 0.0), quiet=True)
+    th = np.array([0.3, 1.0, 2.0, 3.0])
+    np.testing.assert_allclose(free_space_time(car, np.stack([0 * th, 0 * th, th], -1), np.zeros(3)), th / car.W, atol=1e-12)
+    np.testing.assert_allclose(vf.time_to_go(0.0, 0.0, th), th / car.W, rtol=0.03)
+
+
+def _relative_errors(vf, car, starts, oracle):
+    ref = oracle(car, starts, GOAL)
+    u = vf.time_to_go(*starts.T)
+    assert np.isfinite(u).all()
+    return (u - ref) / ref
+
+
+def test_box_controls_match_reeds_shepp(free_vf, car):
+    starts = interior_starts(np.random.default_rng(6), 300, car)
+    rel = _relative_errors(free_vf, car, starts, reeds_shepp_oracle)
+    assert abs(rel.mean()) < 0.008 and np.percentile(np.abs(rel), 95) < 0.02, (rel.mean(), np.percentile(rel, 95))
+
+
+def test_reeds_shepp_controls_match_reeds_shepp():
+    car = Car(controls="reeds_shepp")
+    vf = solve(car, Grid((101, 101, 72)), goal=GOAL, quiet=True)
+    starts = interior_starts(np.random.default_rng(7), 200, car)
+    rel = _relative_errors(vf, car, starts, reeds_shepp_oracle)
+    assert abs(rel.mean()) < 0.008 and np.percentile(np.abs(rel), 95) < 0.02
+
+
+def test_dubins_controls_match_dubins_away_from_discontinuities():
+    car = Car(controls="dubins")
+    vf = solve(car, Grid((101, 101, 72)), goal=(0.3, 0.3, 0.0), quiet=True)
+    rng = np.random.default_rng(8)
+    goal = (0.3, 0.3, 0.0)
+    starts = np.stack([rng.uniform(-0.3, 0.6, 1500), rng.uniform(-0.3, 0.6, 1500), rng.uniform(0, 2 * np.pi, 1500)], -1)
+    ref = free_space_time(car, starts, np.array(goal))
+    # Away from discontinuities: the exact time moves by at most 3x the displacement nearby.
+    jitter = [free_space_time(car, starts + e, np.array(goal)) for e in np.diag([0.03, 0.03, 0.1])]
+    smooth = np.all([np.abs(j - ref) < 0.1 for j in jitter], axis=0) & (ref > 0.3) & (ref < 1.2)
+    assert smooth.sum() > 100
+    np.testing.assert_allclose(dubins_oracle(car, starts[smooth], goal), ref[smooth], atol=1e-9)
+    u = vf.time_to_go(*starts[smooth].T)
+    rel = (u - ref[smooth]) / ref[smooth]
+    assert np.isfinite(rel).all() and np.median(np.abs(rel)) < 0.02
+
+
+def test_error_decreases_under_refinement(car):
+    starts = interior_starts(np.random.default_rng(9), 150, car)
+    errors = []
+    for shape in [(41, 41, 24), (61, 61, 36), (101, 101, 72)]:
+        vf = solve(car, Grid(shape), goal=GOAL, quiet=True, init_radius=0.2)
+        errors.append(np.abs(_relative_errors(vf, car, starts, reeds_shepp_oracle)).mean())
+    assert errors[0] > errors[1] > errors[2], errors
+
+
+def test_paper_scheme_overestimates(car):
+    vf = solve(car, Grid((61, 61, 48)), goal=GOAL, scheme="paper", quiet=True)
+    starts = interior_starts(np.random.default_rng(10), 150, car)
+    rel = _relative_errors(vf, car, starts, reeds_shepp_oracle)
+    assert rel.mean() > 0.05  # the documented bias of the first-order scheme
+
+
+def test_heading_reversal_identity_for_d_zero():
+    """For d = 0, u(x, y, theta + pi; goal theta_f) = u(x, y, theta; goal theta_f + pi).
+
+    (The paper states u(x, y, theta) = u(x, y, theta + pi); with the goal heading fixed that
+    holds only approximately; the exact statement flips the goal's heading too.)
+    """
+    car = Car(d=0.0, footprint=((-0.04, -0.04), (0.04, -0.04), (0.04, 0.04), (-0.04, 0.04)))
+    grid = Grid((61, 61, 48))
+    a = solve(car, grid, goal=(0.0, 0.0, 0.0), quiet=True).values
+    b = solve(car, grid, goal=(0.0, 0.0, np.pi), quiet=True).values
+    finite = np.isfinite(a)
+    np.testing.assert_allclose(np.roll(a, -24, axis=2)[finite], b[finite], atol=1e-5)
+
+
+def test_mirror_symmetry(car):
+    """Reflecting y about the goal line and negating theta leaves u unchanged."""
+    grid = Grid((61, 61, 48))
+    u = solve(car, grid, goal=(0.0, 0.0, 0.0), quiet=True).values
+    mirrored = u[:, ::-1, :][:, :, (-np.arange(48)) % 48]
+    finite = np.isfinite(u)
+    assert np.array_equal(finite, np.isfinite(mirrored))
+    np.testing.assert_allclose(u[finite], mirrored[finite], atol=1e-4)
+
+
+@pytest.mark.parametrize("scheme", ["paper", "semi_lagrangian"])
+def test_result_does_not_depend_on_thread_count(car, scheme):
+    import numba
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs two threads")
+    grid = Grid((51, 51, 36))
+    one = solve(car, grid, goal=GOAL, scheme=scheme, threads=1, quiet=True, tol=1e-8)
+    two = solve(car, grid, goal=GOAL, scheme=scheme, threads=2, quiet=True, tol=1e-8)
+    finite = np.isfinite(one.values)
+    assert np.array_equal(finite, np.isfinite(two.values))
+    np.testing.assert_allclose(one.values[finite], two.values[finite], atol=1e-5)
+
+
+def test_solve_records_convergence(free_vf):
+    info = free_vf.info
+    assert info.converged and info.iterations == len(info.residuals) and info.residuals[-1] < info.tol
+    assert 5 <= info.iterations <= 200
+
+
+def test_target_set_is_zero_inside_and_below_point_goal(car):
+    grid = Grid((61, 61, 36))
+    point = solve(car, grid, goal=GOAL, quiet=True)
+    region = solve(car, grid, goal=Goal(*GOAL, position_tol=0.05, heading_tol=0.2), quiet=True)
+    X, Y, T = grid.nodes()
+    inside = region.goal.contains(X, Y, T)
+    assert inside.sum() > 3 and np.all(region.values[inside] == 0)
+    finite = np.isfinite(point.values)
+    assert np.all(region.values[finite] <= point.values[finite] + 1e-9)
+
+
+# -- value function ----------------------------------------------------------------------------
+def test_rollouts_reach_the_goal_near_the_optimal_time(free_vf, car):
+    starts = interior_starts(np.random.default_rng(11), 12, car, min_time=0.5)
+    ratios = []
+    for s in starts:
+        r = free_vf.rollout(s, dt=0.01)
+        assert r.reached and not r.collided
+        np.testing.assert_allclose(r.states[-1, :2], GOAL[:2], atol=1e-6)
+        assert abs(np.sin(r.states[-1, 2] - GOAL[2])) < 1e-6 and np.cos(r.states[-1, 2] - GOAL[2]) > 0
+        ratios.append(r.time / free_space_time(car, s, np.array(GOAL)))
+        # the recorded path is the exact flow of the recorded controls
+        np.testing.assert_allclose(car.flow(r.states[:-1], r.controls, np.diff(r.times)), r.states[1:], atol=1e-9)
+    assert np.mean(ratios) < 1.045 and np.max(ratios) < 1.08, ratios
+
+
+def test_sign_rule_control_agrees_with_lookahead_on_speed(free_vf):
+    rng = np.random.default_rng(12)
+    s = interior_starts(rng, 200, free_vf.car)
+    a = free_vf.control(*s.T, method="lookahead")
+    b = free_vf.control(*s.T, method="sign")
+    assert (a[:, 0] == b[:, 0]).mean() > 0.85
+
+
+def test_time_to_go_is_inf_when_inadmissible(car):
+    vf = solve(car, Grid((41, 41, 24)), goal=GOAL, workspace=COURSE, quiet=True)
+    assert vf.time_to_go(0.15, 0.0, 0.0) == np.inf  # inside the wall
+    assert vf.time_to_go(0.995, 0.0, 0.0) == np.inf  # through the outer wall
+    assert np.isfinite(vf.time_to_go(-0.5, -0.5, 0.0))
+
+
+def test_save_load_round_trip(tmp_path, free_vf, car):
+    path = free_vf.save(tmp_path / "vf.npz")
+    for mmap in (True, False):
+        vf = ValueFunction.load(path, mmap=mmap, car=car, grid=free_vf.grid)
+        np.testing.assert_array_equal(vf.values, free_vf.values)
+        assert vf.info.iterations == free_vf.info.iterations
+    assert not list(tmp_path.glob("*.tmp"))
+
+
+def test_load_rejects_other_parameters_newer_formats_and_damage(tmp_path, free_vf):
+    path = free_vf.save(tmp_path / "vf.npz")
+    with pytest.raises(ValueError, match="made for car"):
+        ValueFunction.load(path, car=Car(W=3.0))
+    meta = free_vf.metadata()
+    meta["format_version"] = FORMAT_VERSION + 1
+    newer = tmp_path / "newer.npz"
+    np.savez(newer, values=free_vf._u, meta=np.array(json.dumps(meta)))
+    with pytest.raises(ValueError, match="format version"):
+        ValueFunction.load(newer)
+    broken = tmp_path / "broken.npz"
+    broken.write_bytes(path.read_bytes()[:1000])
+    with pytest.raises(ValueError, match="not a readable"):
+        ValueFunction.load(broken)
+
+
+# -- bad input ---------------------------------------------------------------------------------
+def test_bad_inputs_raise_value_errors_naming_the_value(car):
+    grid = Grid((21, 21, 8))
+    with pytest.raises(ValueError, match="inadmissible"):
+        solve(car, grid, goal=(0.15, 0.0, 0.0), workspace=COURSE, quiet=True)
+    with pytest.raises(ValueError, match="outside the grid"):
+        solve(car, grid, goal=(1.5, 0.0, 0.0), quiet=True)
+    with pytest.raises(ValueError, match="W must be > 0"):
+        Car(W=0.0)
+    with pytest.raises(ValueError, match="simple polygon"):
+        Car(footprint=((0, 0), (1, 1), (1, 0), (0, 1)))
+    with pytest.raises(ValueError, match="simple polygon"):
+        Workspace(obstacles=(((0, 0), (1, 1), (1, 0), (0, 1)),))
+    with pytest.raises(ValueError, match="GiB"):
+        solve(car, Grid((4000, 4000, 1000)), quiet=True)
+    with pytest.raises(ValueError, match="scheme"):
+        solve(car, grid, scheme="weno", quiet=True)
+    with pytest.raises(ValueError, match="goal must be"):
+        solve(car, grid, goal=(0.0, 0.0), quiet=True)
+    with pytest.raises(ValueError, match="finite"):
+        solve(car, grid, goal=(np.nan, 0.0, 0.0), quiet=True)
