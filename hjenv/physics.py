@@ -8,6 +8,8 @@ import shapely
 
 from planners import Car, Workspace
 
+CAR_CATEGORY = 0b10  # pymunk filter category of the car's shapes (range sensors ignore it)
+
 
 def convex_pieces(points) -> list[list[tuple[float, float]]]:
     """Convex polygons covering a simple polygon: itself if convex, else its triangles."""
@@ -44,6 +46,8 @@ class CollisionWorld:
         self.space.add(*self.static_shapes)
         self.body = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
         self.shapes = [pymunk.Poly(self.body, p) for p in convex_pieces(car.footprint)]
+        for shape in self.shapes:
+            shape.filter = pymunk.ShapeFilter(categories=CAR_CATEGORY)
         self.space.add(self.body, *self.shapes)
 
     def place(self, x: float, y: float, theta: float) -> None:

@@ -79,6 +79,12 @@ def flow_rows(car: Car, state, rows, dt: float):
 
 
 def free_space_states(car: Car, start, goal, dt: float = 0.01) -> np.ndarray:
-    """States along the optimal free-space path, ``start`` first and ``goal`` last."""
-    states, _, _ = flow_rows(car, start, free_space_path(car, start, goal), dt)
-    return np.concatenate([np.asarray(start, dtype=float).reshape(1, 3), states])
+    """States along the optimal free-space path at most ``dt`` apart, ``start`` first, ``goal`` last."""
+    s = np.asarray(start, dtype=float).reshape(3)
+    out = [s[None]]
+    for v, w, duration in free_space_path(car, s, goal):
+        t = np.linspace(0.0, duration, max(2, int(np.ceil(duration / dt)) + 1))[1:]
+        seg = car.flow(s, (v, w), t)
+        out.append(seg)
+        s = seg[-1]
+    return np.concatenate(out)

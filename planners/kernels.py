@@ -28,7 +28,7 @@ TWO_PI = 2.0 * math.pi
 
 
 @njit(parallel=True, cache=True, fastmath=False)
-def paper_sweep(u, fixed, active, cx, cy, ct, ox, oy, ot, si, sj, sk, nchunks, wake):
+def paper_sweep(u, fixed, active, cx, cy, ct, ox, oy, ot, si, sj, sk, nchunks, wake, reached):
     """The paper's upwind update (with |A|/dx, |B|/dy), one pass. Returns the sup-norm change.
 
     ``active`` marks nodes a neighbour of which changed by more than ``wake`` since their last
@@ -79,6 +79,8 @@ def paper_sweep(u, fixed, active, cx, cy, ct, ox, oy, ot, si, sj, sk, nchunks, w
                     if best < old:
                         u[k, i, j] = best
                         diff = old - best if old < REACHABLE else np.inf
+                        if best < reached and diff > r:
+                            r = diff if old < reached else np.inf
                         if diff > wake:
                             active[k, i - 1, j] = True
                             active[k, i + 1, j] = True
@@ -86,14 +88,12 @@ def paper_sweep(u, fixed, active, cx, cy, ct, ox, oy, ot, si, sj, sk, nchunks, w
                             active[k, i, j + 1] = True
                             active[km, i, j] = True
                             active[kp, i, j] = True
-                        if diff > r:
-                            r = diff
         res[ch] = r
     return res.max()
 
 
 @njit(parallel=True, cache=True, fastmath=False)
-def semi_lagrangian_sweep(u, fixed, cost, oi, oj, ok, wx, wy, wt, si, sj, sk, nchunks):
+def semi_lagrangian_sweep(u, fixed, cost, oi, oj, ok, wx, wy, wt, si, sj, sk, nchunks, reached):
     """``u(s) = min_c [cost_c + I[u](Phi_c(s, tau))]`` with trilinear ``I``, one pass.
 
     The foot of the characteristic from node ``(k, i, j)`` under control ``c`` is the node offset
@@ -144,58 +144,81 @@ def semi_lagrangian_sweep(u, fixed, cost, oi, oj, ok, wx, wy, wt, si, sj, sk, nc
                             best = val
                     if best < old:
                         u[k, i, j] = best
-                        diff = old - best if old < REACHABLE else np.inf
-                        if diff > r:
-                            r = diff
+                        # values still mixing in the large start value are not converging
+                        # times: only changes below ``reached`` count towards the residual
+                        if best < reached:
+                            diff = old - best if old < reached else np.inf
+                            if diff > r:
+                                r = diff
         res[ch] = r
     return res.max()
 
 
-@njit(parallel=True, cache=True)
-def interpolate(u, x0, y0, dx, dy, dt, px, py, pt):
-    """Trilinear interpolation of ``u[(theta, x, y)]`` at points, periodic in theta.
+@njit(cache=True)
+def interpolate_point(u, x0, y0, dx, dy, dt, px, py, pt):
+    """Trilinear interpolation of ``u[(theta, x, y)]`` at one point, periodic in theta.
 
-    Returns ``BIG`` outside the grid or where a corner with positive weight is unreachable.
+    ``BIG`` outside the grid or where a corner with positive weight is unreachable.
     """
     nt, nx, ny = u.shape
+    fx = (px - x0) / dx
+    fy = (py - y0) / dy
+    if not (fx >= 0.0 and fx <= nx - 1 and fy >= 0.0 and fy <= ny - 1 and np.isfinite(pt)):
+        return BIG
+    a0 = min(int(math.floor(fx)), nx - 2)
+    b0 = min(int(math.floor(fy)), ny - 2)
+    ax = fx - a0
+    ay = fy - b0
+    ft = (pt % TWO_PI) / dt
+    t0 = int(math.floor(ft))
+    at = ft - t0
+    t0 = t0 % nt
+    t1 = (t0 + 1) % nt
+    v = 0.0
+    for e in range(2):
+        te = t0 if e == 0 else t1
+        we = (1.0 - at) if e == 0 else at
+        if we <= 0.0:
+            continue
+        for a in range(2):
+            wa = (1.0 - ax) if a == 0 else ax
+            if wa <= 0.0:
+                continue
+            for b in range(2):
+                wb = (1.0 - ay) if b == 0 else ay
+                if wb <= 0.0:
+                    continue
+                val = u[te, a0 + a, b0 + b]
+                if val >= REACHABLE:
+                    return BIG
+                v += we * wa * wb * val
+    return v
+
+
+@njit(parallel=True, cache=True)
+def interpolate(u, x0, y0, dx, dy, dt, px, py, pt):
+    """:func:`interpolate_point` at many points."""
     n = px.shape[0]
     out = np.empty(n)
     for m in prange(n):
-        fx = (px[m] - x0) / dx
-        fy = (py[m] - y0) / dy
-        if not (fx >= 0.0 and fx <= nx - 1 and fy >= 0.0 and fy <= ny - 1 and np.isfinite(pt[m])):
-            out[m] = BIG
-            continue
-        a0 = min(int(math.floor(fx)), nx - 2)
-        b0 = min(int(math.floor(fy)), ny - 2)
-        ax = fx - a0
-        ay = fy - b0
-        ft = (pt[m] % TWO_PI) / dt
-        t0 = int(math.floor(ft))
-        at = ft - t0
-        t0 = t0 % nt
-        t1 = (t0 + 1) % nt
-        v = 0.0
-        bad = False
-        for e in range(2):
-            te = t0 if e == 0 else t1
-            we = (1.0 - at) if e == 0 else at
-            if we <= 0.0:
-                continue
-            for a in range(2):
-                wa = (1.0 - ax) if a == 0 else ax
-                if wa <= 0.0:
-                    continue
-                for b in range(2):
-                    wb = (1.0 - ay) if b == 0 else ay
-                    if wb <= 0.0:
-                        continue
-                    val = u[te, a0 + a, b0 + b]
-                    if val >= REACHABLE:
-                        bad = True
-                    v += we * wa * wb * val
-        out[m] = BIG if bad else v
+        out[m] = interpolate_point(u, x0, y0, dx, dy, dt, px[m], py[m], pt[m])
     return out
+
+
+@njit(cache=True)
+def flow_pose(x, y, theta, v, w, t, W, d):
+    """Exact flow of one pose under a constant control (the scalar form of ``Car.flow``)."""
+    rx = x - d * math.cos(theta)
+    ry = y - d * math.sin(theta)
+    rate = w * W
+    theta1 = theta + rate * t
+    if abs(rate) > 1e-12:
+        rx += v / rate * (math.sin(theta1) - math.sin(theta))
+        ry += v / rate * (math.cos(theta) - math.cos(theta1))
+    else:
+        rx += v * t * math.cos(theta)
+        ry += v * t * math.sin(theta)
+    return rx + d * math.cos(theta1), ry + d * math.sin(theta1), theta1
 
 
 # ---------------------------------------------------------------------------------------------

@@ -25,15 +25,17 @@ from tqdm.auto import tqdm
 
 from . import kernels
 from .car import Car
-from .exact import free_space_time
+from .exact import free_space_states, free_space_time
 from .goal import Goal
 from .grid import Grid
 from .workspace import Workspace
 
 SCHEMES = ("semi_lagrangian", "paper")
 # The "large number" admissible nodes start from, and the value above which a node counts as
-# unreachable: stencils that mix in the large number leave values far above any true time.
+# unreachable: stencils that mix in the large number stay far above any true time.
 LARGE = 1e6
+# Free-space paths up to this long are collision-checked one by one to seed the solve.
+PATH_CHECKED_RADIUS = 0.2
 UNREACHABLE = 1e3
 ORDERS = [(si, sj, sk) for si in (1, -1) for sj in (1, -1) for sk in (1, -1)]
 
@@ -136,6 +138,20 @@ def _initialise(car, grid, workspace, goal, mask, u, fixed, init_radius):
         sel = tuple(a[keep] for a in idx)
         u[sel[2], sel[0], sel[1]] = local[keep]
         fixed[sel[2], sel[0], sel[1]] = True
+    if init_radius > 0:
+        # Beyond the proven disk: the free-space optimum is still the true value wherever its
+        # path is collision-free (obstacles only remove paths). Checked every 5 mm of travel.
+        # For a target set the time to its centre is an upper bound: a start, not fixed.
+        near = (np.hypot(X - goal.x, Y - goal.y) <= init_radius + 2 * car.d) & mask & ~fixed.transpose(1, 2, 0)
+        idx = np.nonzero(near)
+        starts = np.stack([X[idx], Y[idx], T[idx]], axis=-1)
+        local = free_space_time(car, starts, goal.pose)
+        for n in np.nonzero(local <= min(init_radius, PATH_CHECKED_RADIUS))[0]:
+            path = free_space_states(car, starts[n], goal.pose, dt=0.005)
+            if not workspace.collides(car, path[:, 0], path[:, 1], path[:, 2]).any():
+                i, j, k = idx[0][n], idx[1][n], idx[2][n]
+                u[k, i, j] = min(u[k, i, j], local[n])
+                fixed[k, i, j] = goal.is_point
     tgt = np.nonzero(in_target)
     u[tgt[2], tgt[0], tgt[1]] = 0.0
     fixed[tgt[2], tgt[0], tgt[1]] = True
@@ -258,10 +274,10 @@ def solve(
     nx, ny, nt = grid.shape
     fixed = np.ascontiguousarray(~mask.transpose(2, 0, 1))
     u = np.full((nt, nx, ny), kernels.BIG)
-    # Admissible nodes start at a large number, inadmissible ones at +inf (BIG), as in the paper.
-    # An update needs all of its stencil (3 upwind neighbours, or 8 interpolation corners): from
-    # +inf a front thinner than the stencil would never advance; from a large number the values
-    # fall to the fixed point, while obstacles stay impassable.
+    # Admissible nodes start at a large number, inadmissible ones at +inf, as the paper says.
+    # An update needs its whole stencil (3 upwind neighbours, or 8 interpolation corners), so
+    # from +inf a front thinner than the stencil, as in a tight parking slot, would never
+    # advance; from a large number the values fall until the front has passed.
     u[~fixed] = LARGE
     if scheme == "paper":
         # The outermost nodes are never updated: they hold the car inside the domain.
@@ -279,12 +295,12 @@ def solve(
         wake = 0.1 * tol
 
         def sweep(order):
-            r = kernels.paper_sweep(u, fixed, active, *tables, *order, threads, wake)
+            r = kernels.paper_sweep(u, fixed, active, *tables, *order, threads, wake, kernels.REACHABLE)
             if r < tol:
                 # Confirm on every node: a node left asleep (below ``wake``, or through a race
                 # between chunks) must not end the solve early.
                 active[:] = True
-                r = max(r, kernels.paper_sweep(u, fixed, active, *tables, *order, threads, wake))
+                r = max(r, kernels.paper_sweep(u, fixed, active, *tables, *order, threads, wake, kernels.REACHABLE))
             return r
 
     else:
@@ -295,11 +311,16 @@ def solve(
         tables = _semi_lagrangian_tables(car, grid, tau)
 
         def sweep(order):
-            return kernels.semi_lagrangian_sweep(u, fixed, cost, *tables, *order, threads)
+            return kernels.semi_lagrangian_sweep(u, fixed, cost, *tables, *order, threads, kernels.REACHABLE)
 
     residuals = []
     free_nodes = int((~fixed).sum())
     converged = False
+    # Semi-Lagrangian: once the reached set stops growing, what is still above UNREACHABLE
+    # becomes +inf, so that slowly falling mixtures of the large number do not hold up the
+    # solve, and the remaining passes are strict.
+    strict = scheme == "paper"
+    reached = -1
     try:
         with tqdm(total=None, desc=f"HJB sweep ({scheme})", unit="pass", delay=1.0, disable=quiet, leave=False) as bar:
             for n in range(max_iterations):
@@ -307,6 +328,13 @@ def solve(
                 residuals.append(r)
                 bar.update(1)
                 bar.set_postfix(residual=f"{r:.2e}")
+                if not strict:
+                    now = int(np.count_nonzero(u < UNREACHABLE))
+                    if now == reached or n >= 4 * 8:
+                        u[u >= UNREACHABLE] = kernels.BIG
+                        strict = True
+                    reached = now
+                    continue
                 if r < tol:
                     converged = True
                     break

@@ -1,0 +1,179 @@
+"""HJCar environments: Gymnasium/SB3 conformance, collision truth, invariants, fuzzing."""
+
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import hjenv
+from hjenv.physics import CollisionWorld
+
+# Small grids keep first-use solves short; the registered defaults are finer.
+SMALL = {"grid_shape": (61, 61, 48)}
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _cache(tmp_path_factory):
+    mp = pytest.MonkeyPatch()
+    mp.setenv("HJCAR_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
+    yield
+    mp.undo()
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = gym.make("HJCar-v0", **SMALL)
+    yield e
+    e.close()
+
+
+@pytest.mark.parametrize("env_id", sorted(hjenv.ENV_IDS))
+def test_env_checkers_pass(env_id):
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    # the tight slots need their scenario's own (finer) grid
+    tight = env_id in ("HJCarParallelParking-v0", "HJCarNarrowSpot-v0")
+    kwargs = dict(goal_index=0) if tight else dict(SMALL, goal_index=0)
+    e = gym.make(env_id, **kwargs)
+    check_env(e.unwrapped, skip_render_check=True)
+    sb3_check_env(e.unwrapped, warn=True)
+    e.close()
+
+
+def test_make_without_import_and_registration_is_idempotent():
+    import importlib
+    import subprocess
+    import sys
+
+    importlib.reload(hjenv)
+    assert gym.spec("HJCar-v0").max_episode_steps == hjenv.MAX_EPISODE_STEPS
+    code = "import gymnasium as gym; e = gym.make('hjenv:HJCar-v0', grid_shape=(41, 41, 24)); print(type(e.unwrapped).__name__)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "HJCarEnv"
+
+
+def test_info_keys_are_the_same_every_step(env):
+    obs, info = env.reset(seed=1)
+    keys = set(info)
+    assert {"is_success", "collision", "time_to_go", "optimal_time", "state"} <= keys
+    assert info["time_to_go"] == info["optimal_time"] and np.isfinite(info["optimal_time"])
+    for _ in range(20):
+        obs, r, term, trunc, info = env.step(env.action_space.sample())
+        assert set(info) == keys and env.observation_space.contains(obs)
+        if term:
+            break
+
+
+def test_collision_agrees_with_the_solver_mask(env):
+    e = env.unwrapped
+    e.reset(seed=0)
+    world = CollisionWorld(e.car, e.scenario.workspace())
+    mask = e.workspace.admissible_mask(e.car, e.grid)
+    rng = np.random.default_rng(0)
+    idx = [rng.integers(0, n, 2000) for n in e.grid.shape]
+    poses = np.stack([e.grid.x[idx[0]], e.grid.y[idx[1]], e.grid.theta[idx[2]]], -1)
+    assert np.array_equal(~world.collides_many(poses), mask[tuple(idx)])
+
+
+def test_driving_into_a_wall_ends_with_collision(env):
+    env.reset(seed=0, options={"start": (0.85, 0.0, 0.0), "goal_index": 0})
+    for _ in range(100):
+        obs, r, term, trunc, info = env.step(np.array([1.0, 0.0], np.float32))
+        if term:
+            break
+    assert term and info["collision"] and not info["is_success"]
+    assert r == pytest.approx(-env.unwrapped.dt - env.unwrapped.collision_penalty)
+    corners = env.unwrapped.car.footprint_at(*info["state"])
+    assert corners[:, 0].max() <= 1.0 + 1e-9  # stopped at the wall, not through it
+
+
+def test_same_seed_same_episode():
+    runs = []
+    for _ in range(2):
+        e = gym.make("HJCar-v0", **SMALL)
+        obs, _ = e.reset(seed=123)
+        e.action_space.seed(7)
+        traj = [obs]
+        for _ in range(30):
+            obs, *_ = e.step(e.action_space.sample())
+            traj.append(obs)
+        runs.append(np.array(traj))
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_time_to_go_falls_by_dt_along_the_solver_path(env):
+    e = env.unwrapped
+    env.reset(seed=0, options={"start": (-0.5, -0.6, math.pi / 2), "goal_index": 0})
+    vf = e.value_function()
+    u0 = e._u
+    drops = []
+    for _ in range(60):
+        a = vf.control(*e._state)
+        obs, r, term, trunc, info = env.step(a.astype(np.float32))
+        drops.append(u0 - info["time_to_go"])
+        u0 = info["time_to_go"]
+        if term:
+            break
+    assert not info["collision"]
+    drops = np.array(drops)
+    finite = np.isfinite(drops)
+    assert finite.mean() > 0.8
+    assert abs(np.mean(drops[finite]) - e.dt) < 0.25 * e.dt
+
+
+def test_bad_actions_raise_and_large_ones_are_clipped(env):
+    env.reset(seed=0, options={"start": (-0.5, -0.6, 0.0), "goal_index": 0})
+    for bad in ([np.nan, 0.0], [0.0, np.inf]):
+        with pytest.raises(ValueError, match="finite"):
+            env.step(np.array(bad, np.float32))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(3, np.float32))
+    s0 = env.unwrapped._state.copy()
+    env.step(np.array([5.0, -9.0], np.float32))
+    clipped = env.unwrapped._state.copy()
+    env.reset(options={"start": tuple(s0), "goal_index": 0})
+    env.step(np.array([1.0, -1.0], np.float32))
+    np.testing.assert_allclose(env.unwrapped._state, clipped)
+
+
+def test_shaped_reward_is_time_plus_potential_difference():
+    e = gym.make("HJCar-v0", reward_mode="shaped", **SMALL)
+    _, info = e.reset(seed=3)
+    u = info["time_to_go"]
+    obs, r, term, trunc, info = e.step(np.array([1.0, 0.0], np.float32))
+    if not term:
+        assert r == pytest.approx(-e.unwrapped.dt + u - info["time_to_go"])
+
+
+def test_goal_env_compute_reward_matches_step():
+    e = gym.make("HJCarGoal-v0", **SMALL)
+    obs, info = e.reset(seed=0)
+    for _ in range(10):
+        obs, r, term, trunc, info = e.step(e.action_space.sample())
+        assert r == pytest.approx(float(e.unwrapped.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)))
+    batch = e.unwrapped.compute_reward(np.stack([obs["desired_goal"]] * 3), np.stack([obs["desired_goal"]] * 3), np.array([{"collision": False}] * 3))
+    np.testing.assert_array_equal(batch, np.zeros(3))
+
+
+def test_rgb_array_render_draws_the_car():
+    e = gym.make("HJCar-v0", render_mode="rgb_array", render_field=True, **SMALL)
+    e.reset(seed=0)
+    frame = e.render()
+    assert frame.shape == (600, 600, 3) and frame.dtype == np.uint8
+    assert ((frame[..., 2] > 180) & (frame[..., 0] < 60)).sum() > 20  # the blue car body
+    e.close()
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), actions=st.lists(st.tuples(st.floats(-3, 3), st.floats(-3, 3)), min_size=1, max_size=40))
+def test_fuzz_seeds_and_actions(env, seed, actions):
+    obs, info = env.reset(seed=seed)
+    for a in actions:
+        obs, r, term, trunc, info = env.step(np.array(a, np.float32))
+        assert np.all(np.isfinite(obs)) and math.isfinite(r)
+        if term:
+            break
