@@ -55,7 +55,7 @@ def main():
     rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     vf = vec.envs[0].unwrapped.value_function()
     print(f"8 vector envs: +{(rss1 - rss0) / 1024:.1f} MiB peak RSS; one value function is "
-          f"{vf.values.nbytes / 2**20:.1f} MiB, memory-mapped and shared: {isinstance(vf._u, np.memmap)}")
+          f"{vf.values.nbytes / 2**20:.1f} MiB, memory-mapped and shared: {vf.memory_mapped}")
 
 
 if __name__ == "__main__":

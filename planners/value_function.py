@@ -63,7 +63,10 @@ class ValueFunction:
         self.grid = grid
         self.goal = goal
         self.workspace = workspace
-        self._u = theta_major  # (nt, nx, ny): each heading slice contiguous for the kernels
+        # (nt, nx, ny), each heading slice contiguous for the kernels; a plain ndarray view of a
+        # memory map, since numba dispatches slowly on the np.memmap subclass
+        self._u = np.asarray(theta_major)
+        self.memory_mapped = isinstance(theta_major, np.memmap)
         self.info = info
         self._collision_space = replace(workspace, margin=0.0)
         dx, dy, dt = grid.spacing
