@@ -12,7 +12,7 @@ from gymnasium import spaces
 from planners import Car, Goal, kernels
 
 from .cache import cached_value_function
-from .physics import CAR_CATEGORY, CollisionWorld
+from .physics import CollisionWorld
 from .scenarios import get_scenario
 
 # A footprint point moves at most (1 + W * reach) per unit time; sub-steps keep each move below
@@ -211,14 +211,20 @@ class HJCarEnv(gym.Env):
         v = min(max(a[0], -1.0), 1.0)
         w = min(max(a[1], -1.0), 1.0)
         x, y, th = self._state
-        h = self.dt / self.substeps
         collision = False
-        for _ in range(self.substeps):
-            nx, ny, nth = kernels.flow_pose(x, y, th, v, w, h, self.car.W, self.car.d)
-            if self._world.collides(nx, ny, nth):
-                collision = True
-                break
-            x, y, th = nx, ny, nth
+        # Every footprint point stays within radius + travel of the start centre during the
+        # step; with that much clearance the step is collision-free and needs no sub-steps.
+        reach = self._world.radius + (abs(v) + abs(w) * self.car.W * self.car.d) * self.dt
+        if self._world.clearance(x, y, 2 * reach) > reach:
+            x, y, th = kernels.flow_pose(x, y, th, v, w, self.dt, self.car.W, self.car.d)
+        else:
+            h = self.dt / self.substeps
+            for _ in range(self.substeps):
+                nx, ny, nth = kernels.flow_pose(x, y, th, v, w, h, self.car.W, self.car.d)
+                if self._world.collides(nx, ny, nth):
+                    collision = True
+                    break
+                x, y, th = nx, ny, nth
         th = (th + math.pi) % (2 * math.pi) - math.pi
         self._state = np.array([x, y, th])
         self._trail.append((x, y))
@@ -243,20 +249,12 @@ class HJCarEnv(gym.Env):
         obs = [x, y, c, s, c * dx + s * dy, -s * dx + c * dy, math.cos(g.theta - th), math.sin(g.theta - th)]
         if self.n_rays:
             obs += self._ranges()
-        return np.clip(np.array(obs, dtype=np.float32), self.observation_space.low, self.observation_space.high)
+        # within the bounds by construction: the car never leaves the walls, rays are capped
+        return np.array(obs, dtype=np.float32)
 
     def _ranges(self) -> list[float]:
-        import pymunk
-
         x, y, th = self._state
-        out = []
-        filt = pymunk.ShapeFilter(mask=pymunk.ShapeFilter.ALL_MASKS() ^ CAR_CATEGORY)
-        for k in range(self.n_rays):
-            a = th + 2 * math.pi * k / self.n_rays
-            end = (x + self.ray_length * math.cos(a), y + self.ray_length * math.sin(a))
-            hit = self._world.space.segment_query_first((x, y), end, 0.0, filt)
-            out.append(self.ray_length if hit is None else hit.alpha * self.ray_length)
-        return out
+        return [self._world.ray(x, y, th + 2 * math.pi * k / self.n_rays, self.ray_length) for k in range(self.n_rays)]
 
     def _info(self, success: bool, collision: bool) -> dict:
         return {

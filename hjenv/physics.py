@@ -50,6 +50,20 @@ class CollisionWorld:
             shape.filter = pymunk.ShapeFilter(categories=CAR_CATEGORY)
         self.space.add(self.body, *self.shapes)
 
+        self._static_only = pymunk.ShapeFilter(mask=pymunk.ShapeFilter.ALL_MASKS() ^ CAR_CATEGORY)
+        self.radius = float(np.max(np.hypot(car.vertices[:, 0], car.vertices[:, 1])))
+
+    def clearance(self, x: float, y: float, limit: float) -> float:
+        """Distance from ``(x, y)`` to the nearest wall or obstacle, or ``limit`` if farther."""
+        hit = self.space.point_query_nearest((float(x), float(y)), limit, self._static_only)
+        return limit if hit is None else hit.distance
+
+    def ray(self, x: float, y: float, angle: float, length: float) -> float:
+        """Distance along a ray from ``(x, y)`` to the first wall or obstacle, capped at ``length``."""
+        end = (x + length * np.cos(angle), y + length * np.sin(angle))
+        hit = self.space.segment_query_first((float(x), float(y)), end, 0.0, self._static_only)
+        return length if hit is None else hit.alpha * length
+
     def place(self, x: float, y: float, theta: float) -> None:
         self.body.position = (float(x), float(y))
         self.body.angle = float(theta)

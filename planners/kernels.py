@@ -28,7 +28,7 @@ TWO_PI = 2.0 * math.pi
 
 
 @njit(parallel=True, cache=True, fastmath=False)
-def paper_sweep(u, fixed, active, cx, cy, ct, ox, oy, ot, si, sj, sk, nchunks, wake, reached):
+def paper_sweep(u, fixed, active, cx, cy, ct, ox, oy, ot, si, sj, sk, nchunks, wake):
     """The paper's upwind update (with |A|/dx, |B|/dy), one pass. Returns the sup-norm change.
 
     ``active`` marks nodes a neighbour of which changed by more than ``wake`` since their last
@@ -79,8 +79,8 @@ def paper_sweep(u, fixed, active, cx, cy, ct, ox, oy, ot, si, sj, sk, nchunks, w
                     if best < old:
                         u[k, i, j] = best
                         diff = old - best if old < REACHABLE else np.inf
-                        if best < reached and diff > r:
-                            r = diff if old < reached else np.inf
+                        if diff > r:
+                            r = diff
                         if diff > wake:
                             active[k, i - 1, j] = True
                             active[k, i + 1, j] = True
@@ -93,7 +93,7 @@ def paper_sweep(u, fixed, active, cx, cy, ct, ox, oy, ot, si, sj, sk, nchunks, w
 
 
 @njit(parallel=True, cache=True, fastmath=False)
-def semi_lagrangian_sweep(u, fixed, cost, oi, oj, ok, wx, wy, wt, si, sj, sk, nchunks, reached):
+def semi_lagrangian_sweep(u, fixed, cost, oi, oj, ok, wx, wy, wt, si, sj, sk, nchunks):
     """``u(s) = min_c [cost_c + I[u](Phi_c(s, tau))]`` with trilinear ``I``, one pass.
 
     The foot of the characteristic from node ``(k, i, j)`` under control ``c`` is the node offset
@@ -144,12 +144,9 @@ def semi_lagrangian_sweep(u, fixed, cost, oi, oj, ok, wx, wy, wt, si, sj, sk, nc
                             best = val
                     if best < old:
                         u[k, i, j] = best
-                        # values still mixing in the large start value are not converging
-                        # times: only changes below ``reached`` count towards the residual
-                        if best < reached:
-                            diff = old - best if old < reached else np.inf
-                            if diff > r:
-                                r = diff
+                        diff = old - best if old < REACHABLE else np.inf
+                        if diff > r:
+                            r = diff
         res[ch] = r
     return res.max()
 

@@ -295,12 +295,12 @@ def solve(
         wake = 0.1 * tol
 
         def sweep(order):
-            r = kernels.paper_sweep(u, fixed, active, *tables, *order, threads, wake, kernels.REACHABLE)
+            r = kernels.paper_sweep(u, fixed, active, *tables, *order, threads, wake)
             if r < tol:
                 # Confirm on every node: a node left asleep (below ``wake``, or through a race
                 # between chunks) must not end the solve early.
                 active[:] = True
-                r = max(r, kernels.paper_sweep(u, fixed, active, *tables, *order, threads, wake, kernels.REACHABLE))
+                r = max(r, kernels.paper_sweep(u, fixed, active, *tables, *order, threads, wake))
             return r
 
     else:
@@ -311,7 +311,7 @@ def solve(
         tables = _semi_lagrangian_tables(car, grid, tau)
 
         def sweep(order):
-            return kernels.semi_lagrangian_sweep(u, fixed, cost, *tables, *order, threads, kernels.REACHABLE)
+            return kernels.semi_lagrangian_sweep(u, fixed, cost, *tables, *order, threads)
 
     residuals = []
     free_nodes = int((~fixed).sum())

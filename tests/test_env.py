@@ -79,6 +79,36 @@ def test_collision_agrees_with_the_solver_mask(env):
     assert np.array_equal(~world.collides_many(poses), mask[tuple(idx)])
 
 
+def test_steps_collide_exactly_when_a_fine_sweep_of_the_motion_does(env):
+    """The clearance shortcut and the sub-steps miss no contact that 2 mm steps would find."""
+    from planners import kernels
+
+    e = env.unwrapped
+    rng = np.random.default_rng(2)
+    world = CollisionWorld(e.car, e.scenario.workspace())
+    hits = 0
+    for n in range(300):
+        env.reset(seed=n)
+        s = e._state.copy()
+        a = rng.uniform(-1, 1, 2)
+        for _ in range(5):
+            _, _, term, _, info = env.step(a.astype(np.float32))
+            fine = [kernels.flow_pose(*s, float(np.float32(a[0])), float(np.float32(a[1])), t, e.car.W, e.car.d) for t in np.linspace(0, e.dt, 11)[1:]]
+            expected = any(world.collides(*p) for p in fine)
+            assert info["collision"] == expected
+            hits += expected
+            if term:
+                break
+            s = e._state.copy()
+    assert hits > 5
+
+
+def test_range_sensors_measure_distance_to_the_walls():
+    e = gym.make("HJCarFree-v0", n_rays=4, ray_length=2.5, **SMALL)
+    obs, _ = e.reset(options={"start": (0.2, -0.3, 0.0), "goal_index": 0})
+    np.testing.assert_allclose(obs[8:], [0.8, 1.3, 1.2, 0.7], atol=1e-5)  # +x, +y, -x, -y
+
+
 def test_driving_into_a_wall_ends_with_collision(env):
     env.reset(seed=0, options={"start": (0.85, 0.0, 0.0), "goal_index": 0})
     for _ in range(100):
@@ -174,6 +204,6 @@ def test_fuzz_seeds_and_actions(env, seed, actions):
     obs, info = env.reset(seed=seed)
     for a in actions:
         obs, r, term, trunc, info = env.step(np.array(a, np.float32))
-        assert np.all(np.isfinite(obs)) and math.isfinite(r)
+        assert np.all(np.isfinite(obs)) and math.isfinite(r) and env.observation_space.contains(obs)
         if term:
             break
