@@ -49,9 +49,9 @@ def paper_sweep(u, fixed, active, cx, cy, ct, ox, oy, ot, si, sj, sk, nchunks, w
             km = k - 1 if k > 0 else nt - 1
             kp = k + 1 if k < nt - 1 else 0
             for ii in range(nx):
-                i = ii if si > 0 else nx - 1 - ii
+                i = ii if si[k] > 0 else nx - 1 - ii
                 for jj in range(ny):
-                    j = jj if sj > 0 else ny - 1 - jj
+                    j = jj if sj[k] > 0 else ny - 1 - jj
                     if fixed[k, i, j] or not active[k, i, j]:
                         continue
                     active[k, i, j] = False
@@ -110,9 +110,9 @@ def semi_lagrangian_sweep(u, fixed, cost, oi, oj, ok, wx, wy, wt, si, sj, sk, nc
         for kk in range(k1 - k0):
             k = k0 + kk if sk > 0 else k1 - 1 - kk
             for ii in range(nx):
-                i = ii if si > 0 else nx - 1 - ii
+                i = ii if si[k] > 0 else nx - 1 - ii
                 for jj in range(ny):
-                    j = jj if sj > 0 else ny - 1 - jj
+                    j = jj if sj[k] > 0 else ny - 1 - jj
                     if fixed[k, i, j]:
                         continue
                     old = u[k, i, j]

@@ -40,6 +40,27 @@ UNREACHABLE = 1e3
 ORDERS = [(si, sj, sk) for si in (1, -1) for sj in (1, -1) for sk in (1, -1)]
 
 
+def sweep_orders(grid: Grid, n: int, aligned: bool = True) -> tuple[np.ndarray, np.ndarray, int]:
+    """The i- and j-directions for each heading slice and the k-direction of pass ``n``.
+
+    ``aligned``: each slice is swept from where a car with that heading drives towards to where
+    it comes from, forwards on even passes and in reverse on odd ones, so that every node's
+    upwind neighbours come first in every other pass instead of one pass in eight (the fixed
+    point is the same: any order is a Gauss-Seidel pass of the same monotone scheme). Otherwise
+    the 8 classic orders, the same for all slices.
+    """
+    nt = grid.shape[2]
+    if not aligned:
+        si, sj, sk = ORDERS[n % 8]
+        return np.full(nt, si, np.int64), np.full(nt, sj, np.int64), sk
+    sv = 1.0 if n % 2 == 0 else -1.0
+    th = grid.theta
+    si = np.where(sv * np.cos(th) > 0, -1, 1).astype(np.int64)
+    sj = np.where(sv * np.sin(th) > 0, -1, 1).astype(np.int64)
+    sk = 1 if (n // 2) % 2 == 0 else -1
+    return si, sj, sk
+
+
 @dataclass(frozen=True)
 class SolveInfo:
     """What a solve did: scheme and its parameters, passes, residuals and timings."""
@@ -212,6 +233,7 @@ def solve(
     tau_cells: float = 2.0,
     energy_weight: float = 0.0,
     threads: int | None = None,
+    aligned_sweeps: bool = True,
     quiet: bool = False,
 ):
     """Solve for the time-to-go ``u`` of ``car`` on ``grid`` to ``goal``.
@@ -238,6 +260,9 @@ def solve(
         only); 0 is the time-optimal problem.
     threads : int, optional
         Numba threads (default: all).
+    aligned_sweeps : bool
+        Sweep each heading slice along its heading (default) rather than in the 8 classic
+        orders; the same fixed point, reached in fewer passes (see :func:`sweep_orders`).
     quiet : bool
         No progress bar (one is shown for solves longer than a second otherwise).
 
@@ -317,14 +342,16 @@ def solve(
     free_nodes = int((~fixed).sum())
     converged = False
     # Semi-Lagrangian: once the reached set stops growing, what is still above UNREACHABLE
-    # becomes +inf, so that slowly falling mixtures of the large number do not hold up the
-    # solve, and the remaining passes are strict.
+    # becomes +inf, so that slowly falling mixtures of the large number neither hold up the
+    # solve nor end up looking like times; the remaining passes are strict. (The paper's scheme
+    # runs as written: its values fall from the large number for tens of passes before any
+    # front forms, so the reached set says nothing early on.)
     strict = scheme == "paper"
     reached = -1
     try:
         with tqdm(total=None, desc=f"HJB sweep ({scheme})", unit="pass", delay=1.0, disable=quiet, leave=False) as bar:
             for n in range(max_iterations):
-                r = float(sweep(ORDERS[n % 8]))
+                r = float(sweep(sweep_orders(grid, n, aligned_sweeps)))
                 residuals.append(r)
                 bar.update(1)
                 bar.set_postfix(residual=f"{r:.2e}")
