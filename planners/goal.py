@@ -62,14 +62,16 @@ class Goal:
         near = np.hypot(np.asarray(x) - self.x, np.asarray(y) - self.y) <= self.position_tol + 1e-12
         return near & (np.abs(wrap_angle(np.asarray(theta) - self.theta)) <= self.heading_tol + 1e-12)
 
-    def samples(self, n_ring: int = 8) -> np.ndarray:
-        """Poses in the set: its centre and a ring of its boundary, at headings -delta, 0, delta."""
+    def samples(self, n_ring: int = 8, shrink: float = 1.0) -> np.ndarray:
+        """Poses in the set: its centre and a ring at ``shrink`` times its radius, at headings
+        ``-shrink delta, 0, shrink delta``."""
         positions = [(self.x, self.y)]
-        if self.position_tol > 0:
+        r, h = shrink * self.position_tol, shrink * self.heading_tol
+        if r > 0:
             a = 2 * np.pi * np.arange(n_ring) / n_ring
-            positions += list(zip(self.x + self.position_tol * np.cos(a), self.y + self.position_tol * np.sin(a)))
-        headings = [self.theta] if self.heading_tol == 0 else [self.theta - self.heading_tol, self.theta, self.theta + self.heading_tol]
-        return np.array([(px, py, h) for px, py in positions for h in headings])
+            positions += list(zip(self.x + r * np.cos(a), self.y + r * np.sin(a)))
+        headings = [self.theta] if h == 0 else [self.theta - h, self.theta, self.theta + h]
+        return np.array([(px, py, q) for px, py in positions for q in headings])
 
     def to_dict(self) -> dict:
         return {

@@ -14,12 +14,15 @@ import numpy as np
 
 from . import kernels
 from .car import Car
-from .exact import flow_rows, free_space_path, free_space_time
+from .exact import flow_rows, free_space_path, free_space_states, free_space_time
 from .goal import Goal
 from .grid import Grid
 from .workspace import Workspace
 
 FORMAT_VERSION = 1
+# Lookahead horizons, in scheme steps. Beside obstacles the foot one step ahead can sit in a cell
+# with an unreachable corner (inf) while the same control is fine a step or two further.
+LOOKAHEAD_STEPS = 3
 
 
 @dataclass(frozen=True)
@@ -115,11 +118,21 @@ class ValueFunction:
 
     # -- controls ------------------------------------------------------------------------------
     def lookahead_values(self, x, y, theta) -> np.ndarray:
-        """``tau + u(Phi_c(s, tau))`` for every control ``c``, shape ``(..., n_controls)``."""
+        """``min_h [h + u(Phi_c(s, h))]`` over ``h = tau, 2 tau, 3 tau`` for every control ``c``,
+        shape ``(..., n_controls)``."""
         states = np.stack(np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x, y, theta))), axis=-1)
         controls = self.car.control_set
-        feet = self.car.flow(states[..., None, :], controls, self.lookahead)
-        return self.lookahead + self.time_to_go(feet[..., 0], feet[..., 1], feet[..., 2], check_collision=False)
+        best = self.lookahead + self.time_to_go(*np.moveaxis(self.car.flow(states[..., None, :], controls, self.lookahead), -1, 0), check_collision=False)
+        clear = np.ones(best.shape, dtype=bool)
+        for n in range(1, LOOKAHEAD_STEPS):
+            # a longer horizon counts only while the exact footprint stays clear on the way
+            before = self.car.flow(states[..., None, :], controls, n * self.lookahead)
+            clear &= ~self._collision_space.collides(self.car, before[..., 0], before[..., 1], before[..., 2])
+            h = (n + 1) * self.lookahead
+            feet = self.car.flow(states[..., None, :], controls, h)
+            q = h + self.time_to_go(feet[..., 0], feet[..., 1], feet[..., 2], check_collision=False)
+            best = np.where(clear, np.minimum(best, q), best)
+        return best
 
     def control(self, x, y, theta, method: str = "lookahead") -> np.ndarray:
         """The optimal control ``(v, omega)`` at poses, shape ``(..., 2)``.
@@ -144,27 +157,45 @@ class ValueFunction:
             return np.nan_to_num(np.stack([v, w], axis=-1))
         raise ValueError(f"method must be 'lookahead' or 'sign', got {method!r}")
 
-    def _keep_direction(self, s, best, previous, hysteresis: float) -> np.ndarray:
-        if previous[0] == 0 or best[0] == previous[0]:
-            return best
-        q = self.lookahead_values(*s)
+    def choose(self, q: np.ndarray, previous=None, hysteresis: float = 0.1) -> np.ndarray:
+        """The control with the least lookahead value ``q`` (one pose, ``(n_controls,)``).
+
+        Given the ``previous`` control: reversing costs no time in this model, so near-ties
+        would make the car dither between directions; the best control driving in
+        ``previous``'s direction is kept if it is within ``hysteresis`` lookahead steps' worth
+        of time-to-go of the best.
+        """
         controls = self.car.control_set
-        same = controls[:, 0] == previous[0]
-        if q[same].min() <= q.min() + hysteresis * self.lookahead:
-            return controls[same][np.argmin(q[same])]
-        return best
+        best = int(np.argmin(q))
+        if previous is not None and previous[0] != 0 and controls[best, 0] != previous[0]:
+            same = np.nonzero(controls[:, 0] == previous[0])[0]
+            alt = same[np.argmin(q[same])]
+            if q[alt] <= q[best] + hysteresis * self.lookahead:
+                best = alt
+        return controls[best]
+
+    def handover_target(self, state, radius: float) -> np.ndarray | None:
+        """The goal pose to hand over to: the quickest, within ``radius`` of free-space time, whose
+        exact free-space manoeuvre is collision-free (checked every 5 mm of travel).
+
+        For a point goal the only candidate is the goal; for a target set, poses spread over the
+        set just inside its boundary, so that a car beside the goal need not reach its centre.
+        """
+        state = np.asarray(state, dtype=float)
+        targets = self.goal.samples(shrink=0.9)
+        times = free_space_time(self.car, state, targets)
+        for n in np.argsort(times):
+            if times[n] > radius:
+                return None
+            path = free_space_states(self.car, state, targets[n], dt=0.005)
+            if not self._collision_space.collides(self.car, path[:, 0], path[:, 1], path[:, 2]).any():
+                return targets[n]
+        return None
 
     def handover_path(self, state, radius: float) -> np.ndarray | None:
-        """The exact free-space manoeuvre to the goal pose if it is shorter than ``radius`` and
-        collision-free (checked every 5 mm of travel), as rows ``(v, omega, duration)``."""
-        state = np.asarray(state, dtype=float)
-        if free_space_time(self.car, state, self.goal.pose) > radius:
-            return None
-        rows = free_space_path(self.car, state, self.goal.pose)
-        states, _, _ = flow_rows(self.car, state, rows, 0.005)
-        if len(states) and self._collision_space.collides(self.car, states[:, 0], states[:, 1], states[:, 2]).any():
-            return None
-        return rows
+        """The manoeuvre to :meth:`handover_target` as rows ``(v, omega, duration)``, or ``None``."""
+        target = self.handover_target(state, radius)
+        return None if target is None else free_space_path(self.car, np.asarray(state, dtype=float), target)
 
     def rollout(
         self,
@@ -208,9 +239,10 @@ class ValueFunction:
                 break
             if not np.isfinite(self.time_to_go(*s, check_collision=False)):
                 break
-            c = self.control(*s, method=method)
-            if method == "lookahead" and controls:
-                c = self._keep_direction(s, c, controls[-1], hysteresis)
+            if method == "lookahead":
+                c = self.choose(self.lookahead_values(*s), controls[-1] if controls else None, hysteresis)
+            else:
+                c = self.control(*s, method=method)
             s = self.car.flow(s, c, dt)
             t += dt
             states.append(s)
