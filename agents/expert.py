@@ -90,12 +90,22 @@ class HJExpert:
                     return action
         # a safety filter on the real step: between nodes the footprint can clip a corner that
         # the grid's values do not see
-        q = np.where(self._step_clear(vf, pose, vf.car.control_set)[0], vf.lookahead_values(*pose), np.inf)
+        controls = vf.car.control_set
+        clear, after = self._step_clear(vf, pose, controls)
+        q = np.where(clear, vf.lookahead_values(*pose), np.inf)
+        if not np.isfinite(q).any():
+            # nothing ahead is valued: any safe step, the one ending at the least time-to-go
+            if not clear.any():
+                return np.zeros(2)  # stand still rather than hit something
+            q = np.where(clear, vf.time_to_go(after[:, 0], after[:, 1], after[:, 2], check_collision=False), np.inf)
+            return controls[np.argmin(q)] if np.isfinite(q).any() else controls[np.argmax(clear)]
         return vf.choose(q, previous, self.hysteresis)
 
     def _step_clear(self, vf, pose: np.ndarray, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Whether each control's step is collision-free (checked at thirds), and where it ends."""
-        path = vf.car.flow(pose, controls[:, None, :], np.array([1 / 3, 2 / 3, 1.0]) * self.env.dt)
+        """Whether each control's step is collision-free at the poses the env checks (its
+        sub-steps), and where it ends."""
+        n = self.env.substeps
+        path = vf.car.flow(pose, controls[:, None, :], np.arange(1, n + 1) / n * self.env.dt)
         return ~vf.workspace.collides(vf.car, path[..., 0], path[..., 1], path[..., 2]).any(axis=1), path[:, -1]
 
     def _exact_step(self, vf, pose: np.ndarray, target: np.ndarray) -> np.ndarray | None:
@@ -146,24 +156,3 @@ class HJExpert:
     def __call__(self, observation):
         """``policy(obs) -> action``, as Minari's ``expert_policy`` expects."""
         return self.predict(observation)[0]
-
-
-def run_episode(env: gym.Env, policy, seed: int | None = None, options: dict | None = None) -> dict:
-    """One episode with ``policy.predict``; returns success, collision, time and optimal time."""
-    obs, info = env.reset(seed=seed, options=options)
-    optimal, start = info["optimal_time"], info["state"]
-    steps = 0
-    terminated = truncated = False
-    while not (terminated or truncated):
-        action, _ = policy.predict(obs, deterministic=True)
-        obs, _, terminated, truncated, info = env.step(action)
-        steps += 1
-    dt = base_env(env).dt
-    return {
-        "success": bool(info["is_success"]),
-        "collision": bool(info["collision"]),
-        "time": steps * dt,
-        "optimal_time": optimal,
-        "ratio": steps * dt / optimal if info["is_success"] else math.nan,
-        "start": start,
-    }

@@ -167,8 +167,9 @@ class ValueFunction:
         """
         controls = self.car.control_set
         best = int(np.argmin(q))
-        if previous is not None and previous[0] != 0 and controls[best, 0] != previous[0]:
-            same = np.nonzero(controls[:, 0] == previous[0])[0]
+        direction = 0.0 if previous is None else np.sign(previous[0])
+        if direction != 0 and controls[best, 0] != direction:
+            same = np.nonzero(controls[:, 0] == direction)[0]
             alt = same[np.argmin(q[same])]
             if q[alt] <= q[best] + hysteresis * self.lookahead:
                 best = alt
