@@ -1,4 +1,4 @@
-"""The ``hjcar`` command line: ``hjcar solve``, ``hjcar rollout``, ``hjcar bench``."""
+"""The ``hjcar`` command line: ``hjcar solve``, ``hjcar rollout``, ``hjcar evaluate``."""
 
 from __future__ import annotations
 
@@ -44,6 +44,45 @@ def _solve(args) -> int:
     return 0
 
 
+def _rollout(args) -> int:
+    from .rollouts import collect, save_npz, to_minari
+
+    kwargs = json.loads(args.env_kwargs) if args.env_kwargs else {}
+    episodes = collect(args.env, args.episodes, seed=args.seed, env_kwargs=kwargs, progress=not args.quiet)
+    ok = episodes.terminations.sum()
+    print(f"{args.env}: {args.episodes} expert episodes, {int(episodes.lengths.sum())} steps, "
+          f"{int(ok)} terminated (success or collision), mean return {episodes.rewards.sum() / args.episodes:.3f}")
+    print(f"saved {save_npz(episodes, args.out)}")
+    if args.minari:
+        dataset = to_minari(args.minari, args.env, args.episodes, seed=args.seed, env_kwargs=kwargs, progress=not args.quiet)
+        print(f"Minari dataset {args.minari}: {dataset.total_episodes} episodes, {dataset.total_steps} steps")
+    return 0
+
+
+def _evaluate(args) -> int:
+    import gymnasium as gym
+
+    import hjenv  # noqa: F401
+
+    from .evaluation import RandomPolicy, evaluate
+    from .expert import HJExpert
+
+    print(f"{'env':<26}{'policy':<8}{'success':>9}{'collisions':>11}{'mean':>8}{'p90':>8}{'max':>8}")
+    for env_id in args.envs:
+        env = gym.make(env_id)
+        policies = {"expert": HJExpert(env), "random": RandomPolicy(env.action_space, seed=args.seed)}
+        if args.policy:
+            from stable_baselines3.common.policies import ActorCriticPolicy
+
+            policies = {"loaded": ActorCriticPolicy.load(args.policy)}
+        for name, policy in policies.items():
+            s, _ = evaluate(policy, env, n_episodes=args.episodes, seed=args.seed, progress=not args.quiet)
+            print(f"{env_id:<26}{name:<8}{s['success']:>9.1%}{round(s['collision'] * s['episodes']):>11d}"
+                  f"{s['ratio_mean']:>8.3f}{s['ratio_p90']:>8.3f}{s['ratio_max']:>8.3f}")
+    print("ratios: achieved time / the solver's optimal time from the same start (successes only)")
+    return 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="hjcar", description="Time-optimal car paths by HJB sweeping.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -56,6 +95,24 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path, default=None, help="write the value function here (.npz)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_solve)
+
+    p = sub.add_parser("rollout", help="collect expert episodes into an npz file (and a Minari dataset)")
+    p.add_argument("--env", default="HJCar-v0", help="a registered id (default HJCar-v0)")
+    p.add_argument("--episodes", "-n", type=int, default=10)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, default=Path("episodes.npz"))
+    p.add_argument("--minari", default=None, metavar="DATASET_ID", help="also write a Minari dataset, e.g. hjcar/HJCar/expert-v0")
+    p.add_argument("--env-kwargs", default=None, help="JSON kwargs for gym.make")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_rollout)
+
+    p = sub.add_parser("evaluate", help="success, collisions and time / optimal of the expert and a random policy")
+    p.add_argument("--envs", nargs="*", default=["HJCarFree-v0", "HJCar-v0"])
+    p.add_argument("--episodes", "-n", type=int, default=50)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--policy", default=None, help="evaluate a saved SB3 ActorCriticPolicy instead")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_evaluate)
     args = parser.parse_args(argv)
     return args.func(args)
 

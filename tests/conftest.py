@@ -6,6 +6,16 @@ from planners import Car, Grid, solve
 GOAL = (0.5, 0.5, 0.0)
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _value_function_cache(tmp_path_factory):
+    """One value-function cache for the whole run, away from the user's."""
+    mp = pytest.MonkeyPatch()
+    mp.setenv("HJCAR_CACHE_DIR", str(tmp_path_factory.mktemp("hjcar-cache")))
+    mp.setenv("MINARI_DATASETS_PATH", str(tmp_path_factory.mktemp("minari")))
+    yield
+    mp.undo()
+
+
 @pytest.fixture(scope="session")
 def car():
     return Car()

@@ -15,14 +15,6 @@ from hjenv.physics import CollisionWorld
 SMALL = {"grid_shape": (61, 61, 48)}
 
 
-@pytest.fixture(scope="module", autouse=True)
-def _cache(tmp_path_factory):
-    mp = pytest.MonkeyPatch()
-    mp.setenv("HJCAR_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
-    yield
-    mp.undo()
-
-
 @pytest.fixture(scope="module")
 def env():
     e = gym.make("HJCar-v0", **SMALL)

@@ -1,0 +1,115 @@
+"""The expert, datasets and imitation, in the real environments."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import hjenv
+from agents.evaluation import RandomPolicy, evaluate, run_episode
+from agents.expert import HJExpert
+from agents.imitation import behaviour_cloning, dagger
+from agents.rollouts import FIELDS, collect, load_npz, save_npz
+from hjenv.scenarios import SCENARIOS
+from planners import free_space_time
+
+EASY = dict(grid_shape=(61, 61, 48), position_tol=0.1, heading_tol=0.5)
+
+
+@pytest.mark.parametrize(
+    "env_id, scenario",
+    [("HJCarFree-v0", "free"), ("HJCar-v0", "obstacles"), ("HJCarParallelParking-v0", "parallel_parking"), ("HJCarNarrowSpot-v0", "narrow_spot")],
+)
+def test_expert_reaches_the_goal_from_the_paper_starts(env_id, scenario):
+    env = gym.make(env_id)
+    expert = HJExpert(env)
+    for start in SCENARIOS[scenario].starts.values():
+        e = run_episode(env, expert, options={"start": start, "goal_index": 0})
+        assert e.success and not e.collision
+        # never slower than the solver's optimum by more than the step quantisation
+        assert e.ratio < 1.05, (start, e.ratio)
+        if scenario == "free":
+            base = env.unwrapped
+            assert e.time / free_space_time(base.car, np.array(start), base.goal.pose) < 1.03
+
+
+def test_expert_on_random_starts_never_collides():
+    env = gym.make("HJCar-v0")
+    stats, _ = evaluate(HJExpert(env), env, n_episodes=30, seed=500, progress=False)
+    assert stats["success"] == 1.0 and stats["collision"] == 0.0
+    assert stats["ratio_mean"] < 1.02
+
+
+def test_predict_batched_equals_single():
+    env = gym.make("HJCar-v0")
+    expert = HJExpert(env)
+    observations = np.stack([env.reset(seed=s)[0] for s in range(6)])
+    single = np.stack([HJExpert(env).predict(o)[0] for o in observations])
+    batched, _ = expert.predict(observations)
+    np.testing.assert_array_equal(batched, single)
+
+
+def test_expert_works_in_vec_envs_with_evaluate_policy():
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.evaluation import evaluate_policy
+
+    vec = make_vec_env("HJCarFree-v0", n_envs=2, seed=0)
+    mean, _ = evaluate_policy(HJExpert(vec), vec, n_eval_episodes=4)
+    assert -2.5 < mean < 0  # minus the episode's duration: every episode succeeded
+
+
+def test_expert_in_the_goal_conditioned_env():
+    env = gym.make("HJCarGoal-v0")
+    expert = HJExpert(env)
+    for seed in range(3):
+        e = run_episode(env, expert, seed=seed)
+        assert e.success and not e.collision
+
+
+def test_npz_round_trip(tmp_path):
+    episodes = collect("HJCarFree-v0", 3, seed=0, progress=False)
+    assert len(episodes.lengths) == 3 and episodes.terminations.sum() == 3
+    np.testing.assert_allclose(episodes.rewards.sum(), -0.02 * episodes.lengths.sum())
+    back = load_npz(save_npz(episodes, tmp_path / "ep.npz"))
+    for k in (*FIELDS, "lengths"):
+        np.testing.assert_array_equal(getattr(back, k), getattr(episodes, k))
+    # the time-to-go falls by about dt per step along the expert's episodes
+    ttg = episodes.time_to_go[episodes.observation_slices()[0]]
+    assert abs((ttg[0] - ttg[-2]) / (len(ttg) - 2) - 0.02) < 0.004
+    (tmp_path / "bad.npz").write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="not an episodes file"):
+        load_npz(tmp_path / "bad.npz")
+
+
+def test_minari_dataset_round_trip():
+    pytest.importorskip("minari")
+    pytest.importorskip("jax")
+    from agents.rollouts import to_minari
+
+    dataset = to_minari("hjcar/HJCarFree/test-v0", "HJCarFree-v0", 3, seed=0, progress=False)
+    episodes = collect("HJCarFree-v0", 3, seed=0, progress=False)
+    assert dataset.total_episodes == 3 and dataset.total_steps == episodes.lengths.sum()
+    assert dataset.spec.env_spec.id == "HJCarFree-v0"
+    meta = dataset.storage.metadata
+    assert meta["algorithm_name"].startswith("HJB expert") and meta["author"] and meta["code_permalink"]
+    assert meta["ref_max_score"] > meta["ref_min_score"]  # the expert beats random play
+    for e, obs_slice, start in zip(dataset.iterate_episodes(), episodes.observation_slices(), episodes.starts):
+        np.testing.assert_array_equal(e.observations, episodes.observations[obs_slice])
+        np.testing.assert_array_equal(e.actions, episodes.actions[start : start + len(e.actions)])
+
+
+def test_behaviour_cloning_beats_random_by_a_wide_margin():
+    env = gym.make("HJCarFree-v0", **EASY)
+    policy = behaviour_cloning("HJCarFree-v0", n_episodes=40, epochs=30, seed=0, env_kwargs=EASY)
+    bc, _ = evaluate(policy, env, 50, seed=10000, progress=False)
+    rnd, _ = evaluate(RandomPolicy(env.action_space), env, 50, seed=10000, progress=False)
+    assert bc["success"] >= 0.25 and rnd["success"] <= 0.05, (bc, rnd)
+
+
+def test_dagger_policy_is_sb3_loadable(tmp_path):
+    from stable_baselines3.common.policies import ActorCriticPolicy
+
+    policy = dagger("HJCarFree-v0", rounds=2, episodes_per_round=3, epochs=3, env_kwargs=EASY)
+    policy.save(tmp_path / "dagger.zip")
+    loaded = ActorCriticPolicy.load(tmp_path / "dagger.zip")
+    obs = np.stack([gym.make("HJCarFree-v0", **EASY).reset(seed=s)[0] for s in range(4)])
+    np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0], policy.predict(obs, deterministic=True)[0], atol=1e-6)
