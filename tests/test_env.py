@@ -190,6 +190,19 @@ def test_rgb_array_render_draws_the_car():
     e.close()
 
 
+def test_record_video_writes_an_episode(tmp_path):
+    pytest.importorskip("moviepy")
+    from gymnasium.wrappers import RecordVideo
+
+    e = RecordVideo(gym.make("HJCar-v0", render_mode="rgb_array", **SMALL), str(tmp_path), episode_trigger=lambda _: True)
+    e.reset(seed=0)
+    for _ in range(10):
+        e.step(e.action_space.sample())
+    e.close()
+    videos = list(tmp_path.glob("*.mp4"))
+    assert len(videos) == 1 and videos[0].stat().st_size > 1000
+
+
 @settings(max_examples=15, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), actions=st.lists(st.tuples(st.floats(-3, 3), st.floats(-3, 3)), min_size=1, max_size=40))
 def test_fuzz_seeds_and_actions(env, seed, actions):
