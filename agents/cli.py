@@ -84,8 +84,14 @@ def _evaluate(args) -> int:
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["bench"]:  # its own parser: python -m agents.benchmark --help
+        from .benchmark import main as bench
+
+        return bench(argv[1:])
     parser = argparse.ArgumentParser(prog="hjcar", description="Time-optimal car paths by HJB sweeping.")
     sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser("bench", help="RL baselines against the optimum (hjcar bench --help)", add_help=False)
     p = sub.add_parser("solve", help="solve a built-in scenario and print a summary")
     p.add_argument("--scenario", default="free", help="free, obstacles, parallel_parking, narrow_spot (default free)")
     p.add_argument("--scheme", default="semi_lagrangian", choices=["semi_lagrangian", "paper"])

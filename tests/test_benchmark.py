@@ -1,0 +1,33 @@
+"""The RL benchmark end to end in its quick mode."""
+
+import csv
+import json
+
+import pytest
+
+from agents.benchmark import METHODS, load_hyperparams, main, plan
+
+
+def test_quick_benchmark_runs_end_to_end(tmp_path):
+    pytest.importorskip("sb3_contrib")
+    assert main(["--quick", "--out", str(tmp_path), "--jobs", "2"]) == 0
+    rows = list(csv.DictReader(open(tmp_path / "results.csv")))
+    assert {r["method"] for r in rows} == set(METHODS)
+    assert {r["reward"] for r in rows if r["method"] == "sac"} == {"time", "shaped"}
+    expert = next(r for r in rows if r["method"] == "expert")
+    rnd = next(r for r in rows if r["method"] == "random")
+    assert float(expert["success"]) == 1.0 and float(expert["collision"]) == 0.0
+    assert float(rnd["success"]) == 0.0
+    data = json.load(open(tmp_path / "results.json"))
+    sac = next(r for r in data["results"] if r["method"] == "sac")
+    assert sac["env_steps"] == 1000 and [p["steps"] for p in sac["curve"]][-1] == 1000
+    for name in ("results.md", "learning_curves.png", "paths.png"):
+        assert (tmp_path / name).stat().st_size > 100
+
+
+def test_hyperparameter_files_cover_every_run():
+    for run in plan(quick=False):
+        if run.method in ("sac_her", "tqc_her"):
+            assert load_hyperparams(run.method.split("_")[0], "HJCarGoal-v0")["policy"] == "MultiInputPolicy"
+        elif run.method in ("ppo", "sac", "td3"):
+            assert load_hyperparams(run.method, run.env_id)["n_timesteps"] > 0
