@@ -88,32 +88,14 @@ class HJExpert:
                 action = self._exact_step(vf, pose, target)
                 if action is not None:
                     return action
-        # a safety filter on the real step: between nodes the footprint can clip a corner that
-        # the grid's values do not see
-        controls = vf.car.control_set
-        clear, after = self._step_clear(vf, pose, controls)
-        q = np.where(clear, vf.lookahead_values(*pose), np.inf)
-        if not np.isfinite(q).any():
-            # nothing ahead is valued: any safe step, the one ending at the least time-to-go
-            if not clear.any():
-                return np.zeros(2)  # stand still rather than hit something
-            q = np.where(clear, vf.time_to_go(after[:, 0], after[:, 1], after[:, 2], check_collision=False), np.inf)
-            return controls[np.argmin(q)] if np.isfinite(q).any() else controls[np.argmax(clear)]
-        return vf.choose(q, previous, self.hysteresis)
-
-    def _step_clear(self, vf, pose: np.ndarray, controls: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Whether each control's step is collision-free at the poses the env checks (its
-        sub-steps), and where it ends."""
-        n = self.env.substeps
-        path = vf.car.flow(pose, controls[:, None, :], np.arange(1, n + 1) / n * self.env.dt)
-        return ~vf.workspace.collides(vf.car, path[..., 0], path[..., 1], path[..., 2]).any(axis=1), path[:, -1]
+        return vf.safe_control(pose, self.env.dt, previous, self.hysteresis, substeps=self.env.substeps)
 
     def _exact_step(self, vf, pose: np.ndarray, target: np.ndarray) -> np.ndarray | None:
         """The candidate control that ends the step inside the goal set, or else leaves the least
         exact free-space time to ``target``, among those whose step and onward manoeuvre are
         collision-free; ``None`` if no candidate is."""
         c = self._candidates
-        clear, after = self._step_clear(vf, pose, c)
+        clear, after = vf.step_clear(pose, c, self.env.dt, self.env.substeps)
         inside = clear & vf.goal.contains(after[:, 0], after[:, 1], after[:, 2])
         if inside.any():
             return c[np.argmax(inside)]
@@ -122,7 +104,7 @@ class HJExpert:
             if not np.isfinite(left[n]):
                 break
             onward = free_space_states(vf.car, after[n], target, dt=0.005)
-            if not vf.workspace.collides(vf.car, onward[:, 0], onward[:, 1], onward[:, 2]).any():
+            if not vf.collides(onward):
                 return c[n]
         return None
 

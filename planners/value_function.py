@@ -175,6 +175,36 @@ class ValueFunction:
                 best = alt
         return controls[best]
 
+    def collides(self, states) -> bool:
+        """Whether the footprint meets a wall or an obstacle at any of the poses ``(n, 3)``."""
+        states = np.asarray(states, dtype=float).reshape(-1, 3)
+        return bool(self._collision_space.collides(self.car, states[:, 0], states[:, 1], states[:, 2]).any())
+
+    def step_clear(self, state, controls, dt: float, substeps: int = 4) -> tuple[np.ndarray, np.ndarray]:
+        """Whether each control's step of ``dt`` from ``state`` is collision-free at ``substeps``
+        evenly spaced poses (the true shapes, no margin), and the pose where each step ends."""
+        path = self.car.flow(np.asarray(state, dtype=float), np.asarray(controls)[:, None, :], np.arange(1, substeps + 1) / substeps * dt)
+        clear = ~self._collision_space.collides(self.car, path[..., 0], path[..., 1], path[..., 2]).any(axis=1)
+        return clear, path[:, -1]
+
+    def safe_control(self, state, dt: float, previous=None, hysteresis: float = 0.1, substeps: int = 4) -> np.ndarray:
+        """The lookahead control (:meth:`choose`) among those whose step of ``dt`` is
+        collision-free at ``substeps`` evenly spaced poses: between nodes the footprint can clip
+        a corner that the grid's values do not see. Where no such control has a finite
+        lookahead value, the one whose step ends at the least time-to-go; ``(0, 0)`` (stand
+        still) if every step collides.
+        """
+        state = np.asarray(state, dtype=float)
+        controls = self.car.control_set
+        clear, end = self.step_clear(state, controls, dt, substeps)
+        if not clear.any():
+            return np.zeros(2)
+        q = np.where(clear, self.lookahead_values(*state), np.inf)
+        if np.isfinite(q).any():
+            return self.choose(q, previous, hysteresis)
+        q = np.where(clear, self.time_to_go(end[:, 0], end[:, 1], end[:, 2], check_collision=False), np.inf)
+        return controls[np.argmin(q)] if np.isfinite(q).any() else controls[np.argmax(clear)]
+
     def handover_target(self, state, radius: float) -> np.ndarray | None:
         """The goal pose to hand over to: the quickest, within ``radius`` of free-space time, whose
         exact free-space manoeuvre is collision-free (checked every 5 mm of travel).
@@ -188,8 +218,7 @@ class ValueFunction:
         for n in np.argsort(times):
             if times[n] > radius:
                 return None
-            path = free_space_states(self.car, state, targets[n], dt=0.005)
-            if not self._collision_space.collides(self.car, path[:, 0], path[:, 1], path[:, 2]).any():
+            if not self.collides(free_space_states(self.car, state, targets[n], dt=0.005)):
                 return targets[n]
         return None
 
@@ -203,7 +232,7 @@ class ValueFunction:
         start,
         dt: float = 0.01,
         max_time: float | None = None,
-        handover: float = 0.1,
+        handover: float = 0.3,
         method: str = "lookahead",
         hysteresis: float = 0.1,
     ) -> Rollout:
@@ -211,10 +240,9 @@ class ValueFunction:
 
         Within ``handover`` (time) of the goal pose it switches to the exact free-space path,
         if that path is collision-free: greedy steps on an interpolated ``u`` dither near the
-        goal. Stops on reaching the goal set, on a collision, on an unreachable pose, or after
-        ``max_time`` (default ``2 u(start) + 1``). Reversing costs no time in this model, so
-        where going on in the same direction is within ``hysteresis`` lookahead steps' worth of
-        ``u`` of the best control, the car keeps its direction instead of dithering.
+        goal. Before that each step is :meth:`safe_control`. Stops on reaching the goal set, on a
+        collision, when no step is collision-free, or after ``max_time`` (default
+        ``2 u(start) + 1``).
         """
         s = np.asarray(start, dtype=float).reshape(3)
         if not np.all(np.isfinite(s)):
@@ -238,10 +266,10 @@ class ValueFunction:
                 times.extend(t + np.cumsum(steps[:end]))
                 reached = True
                 break
-            if not np.isfinite(self.time_to_go(*s, check_collision=False)):
-                break
             if method == "lookahead":
-                c = self.choose(self.lookahead_values(*s), controls[-1] if controls else None, hysteresis)
+                c = self.safe_control(s, dt, controls[-1] if controls else None, hysteresis)
+                if not c.any():
+                    break  # every control's step collides
             else:
                 c = self.control(*s, method=method)
             s = self.car.flow(s, c, dt)
