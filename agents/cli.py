@@ -83,6 +83,18 @@ def _evaluate(args) -> int:
     return 0
 
 
+def _figures(args) -> int:
+    from .figures import make_all
+
+    numbers = make_all(args.out, quiet=args.quiet)
+    print(f"figures in {args.out}:")
+    for name in ("isosurface", "contour", "three_paths", "three_paths_obstacles", "parallel_parking", "narrow_spot", "energy_tradeoff"):
+        print(f"  {name}.png: {numbers[name]}")
+    print(f"  expert.gif: {numbers['expert_gif']}")
+    print(f"free-space solve: {numbers['solve']['free']['iterations']} passes (the paper: roughly 25)")
+    return 0
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["bench"]:  # its own parser: python -m agents.benchmark --help
@@ -101,6 +113,11 @@ def main(argv=None) -> int:
     p.add_argument("--out", type=Path, default=None, help="write the value function here (.npz)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_solve)
+
+    p = sub.add_parser("figures", help="regenerate the paper's figures from the solver")
+    p.add_argument("--out", type=Path, default=Path("figures"))
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=_figures)
 
     p = sub.add_parser("rollout", help="collect expert episodes into an npz file (and a Minari dataset)")
     p.add_argument("--env", default="HJCar-v0", help="a registered id (default HJCar-v0)")

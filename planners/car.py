@@ -23,6 +23,10 @@ CONTROL_SETS: dict[str, np.ndarray] = {
     "box": np.array(
         [(v, w) for v in (-1.0, 0.0, 1.0) for w in (-1.0, 0.0, 1.0) if (v, w) != (0.0, 0.0)]
     ),
+    # The box at steps of 1/2, for running costs whose minimiser is not bang-bang (energy).
+    "box_fine": np.array(
+        [(v, w) for v in np.linspace(-1, 1, 5) for w in np.linspace(-1, 1, 5) if (v, w) != (0.0, 0.0)]
+    ),
     # |v| = 1: the Reeds-Shepp car.
     "reeds_shepp": np.array([(v, w) for v in (-1.0, 1.0) for w in (-1.0, 0.0, 1.0)]),
     # v = 1: the Dubins car.
@@ -49,8 +53,9 @@ class Car:
     footprint : sequence of (x, y), optional
         A simple polygon in the body frame (centre of mass at the origin, heading along +x).
         Default: the paper's rectangle, ``2d`` long and ``2R`` wide, centred at ``(x, y)``.
-    controls : {"box", "reeds_shepp", "dubins"}
-        The control set: the paper's box ``(v, omega) in [-1, 1]^2``, ``|v| = 1`` or ``v = 1``.
+    controls : {"box", "box_fine", "reeds_shepp", "dubins"}
+        The control set: the paper's box ``(v, omega) in [-1, 1]^2`` (its corners and edge
+        midpoints; ``box_fine`` adds the half steps), ``|v| = 1`` or ``v = 1``.
     """
 
     W: float = 4.0

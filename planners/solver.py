@@ -341,13 +341,13 @@ def solve(
     residuals = []
     free_nodes = int((~fixed).sum())
     converged = False
-    # Semi-Lagrangian: once the reached set stops growing, what is still above UNREACHABLE
+    # Semi-Lagrangian: once the reached set has stopped growing for a cycle of passes, what is still above UNREACHABLE
     # becomes +inf, so that slowly falling mixtures of the large number neither hold up the
     # solve nor end up looking like times; the remaining passes are strict. (The paper's scheme
     # runs as written: its values fall from the large number for tens of passes before any
     # front forms, so the reached set says nothing early on.)
     strict = scheme == "paper"
-    reached = -1
+    reached: list[int] = []
     try:
         with tqdm(total=None, desc=f"HJB sweep ({scheme})", unit="pass", delay=1.0, disable=quiet, leave=False) as bar:
             for n in range(max_iterations):
@@ -356,11 +356,11 @@ def solve(
                 bar.update(1)
                 bar.set_postfix(residual=f"{r:.2e}")
                 if not strict:
-                    now = int(np.count_nonzero(u < UNREACHABLE))
-                    if now == reached or n >= 4 * 8:
+                    reached.append(int(np.count_nonzero(u < UNREACHABLE)))
+                    # no growth over a whole cycle of the 8 orders (or 4 cycles in all)
+                    if (len(reached) > 8 and reached[-1] == reached[-9]) or n >= 4 * 8:
                         u[u >= UNREACHABLE] = kernels.BIG
                         strict = True
-                    reached = now
                     continue
                 if r < tol:
                     converged = True

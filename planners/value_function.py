@@ -76,6 +76,10 @@ class ValueFunction:
         # The lookahead compares values one scheme step ahead: far enough that interpolation
         # noise does not decide, near enough to be the scheme's own policy.
         self.lookahead = float(getattr(info, "tau", 0.0) or 1.5 / max(1.0 / min(dx, dy), car.W / dt))
+        from .solver import running_cost
+
+        self.energy_weight = float((getattr(info, "extra", None) or {}).get("energy_weight", 0.0))
+        self.cost_rate = running_cost(car.control_set, self.energy_weight)  # per unit time, per control
 
     # -- values ------------------------------------------------------------------------------
     @property
@@ -118,11 +122,11 @@ class ValueFunction:
 
     # -- controls ------------------------------------------------------------------------------
     def lookahead_values(self, x, y, theta) -> np.ndarray:
-        """``min_h [h + u(Phi_c(s, h))]`` over ``h = tau, 2 tau, 3 tau`` for every control ``c``,
-        shape ``(..., n_controls)``."""
+        """``min_h [h L_c + u(Phi_c(s, h))]`` over ``h = tau, 2 tau, 3 tau`` for every control
+        ``c`` (``L_c`` its running cost, 1 for time), shape ``(..., n_controls)``."""
         states = np.stack(np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x, y, theta))), axis=-1)
         controls = self.car.control_set
-        best = self.lookahead + self.time_to_go(*np.moveaxis(self.car.flow(states[..., None, :], controls, self.lookahead), -1, 0), check_collision=False)
+        best = self.lookahead * self.cost_rate + self.time_to_go(*np.moveaxis(self.car.flow(states[..., None, :], controls, self.lookahead), -1, 0), check_collision=False)
         clear = np.ones(best.shape, dtype=bool)
         for n in range(1, LOOKAHEAD_STEPS):
             # a longer horizon counts only while the exact footprint stays clear on the way
@@ -130,7 +134,7 @@ class ValueFunction:
             clear &= ~self._collision_space.collides(self.car, before[..., 0], before[..., 1], before[..., 2])
             h = (n + 1) * self.lookahead
             feet = self.car.flow(states[..., None, :], controls, h)
-            q = h + self.time_to_go(feet[..., 0], feet[..., 1], feet[..., 2], check_collision=False)
+            q = h * self.cost_rate + self.time_to_go(feet[..., 0], feet[..., 1], feet[..., 2], check_collision=False)
             best = np.where(clear, np.minimum(best, q), best)
         return best
 
@@ -168,8 +172,9 @@ class ValueFunction:
         controls = self.car.control_set
         best = int(np.argmin(q))
         direction = 0.0 if previous is None else np.sign(previous[0])
-        if direction != 0 and controls[best, 0] != direction:
-            same = np.nonzero(controls[:, 0] == direction)[0]
+        signs = np.sign(controls[:, 0])
+        if direction != 0 and signs[best] != direction:
+            same = np.nonzero(signs == direction)[0]
             alt = same[np.argmin(q[same])]
             if q[alt] <= q[best] + hysteresis * self.lookahead:
                 best = alt
@@ -212,6 +217,8 @@ class ValueFunction:
         For a point goal the only candidate is the goal; for a target set, poses spread over the
         set just inside its boundary, so that a car beside the goal need not reach its centre.
         """
+        if self.energy_weight:
+            return None  # the free-space time is not the energy-weighted value
         state = np.asarray(state, dtype=float)
         targets = self.goal.samples(shrink=0.9)
         times = free_space_time(self.car, state, targets)
@@ -242,14 +249,15 @@ class ValueFunction:
         if that path is collision-free: greedy steps on an interpolated ``u`` dither near the
         goal. Before that each step is :meth:`safe_control`. Stops on reaching the goal set, on a
         collision, when no step is collision-free, or after ``max_time`` (default
-        ``2 u(start) + 1``).
+        ``(2 u(start) + 1)`` over the least running cost).
         """
         s = np.asarray(start, dtype=float).reshape(3)
         if not np.all(np.isfinite(s)):
             raise ValueError(f"start must be a finite pose (x, y, theta), got {start!r}")
         u0 = self.time_to_go(*s)
         if max_time is None:
-            max_time = 2 * u0 + 1 if np.isfinite(u0) else 0.0
+            # u is a cost: at the cheapest rate it buys this much time
+            max_time = (2 * u0 + 1) / self.cost_rate.min() if np.isfinite(u0) else 0.0
         states, controls, times = [s], [], [0.0]
         reached = bool(self.goal.contains(*s))
         collided = bool(self._collision_space.collides(self.car, *s))
