@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -12,6 +10,8 @@ import numpy as np
 from tqdm.auto import tqdm
 
 import hjenv  # noqa: F401  (registers the ids)
+
+from planners.atomic import atomic_write
 
 from .expert import HJExpert
 
@@ -103,16 +103,8 @@ def collect(
 def save_npz(episodes: Episodes, path) -> Path:
     """Write a compressed npz atomically."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            np.savez_compressed(f, **{k: getattr(episodes, k) for k in (*FIELDS, "lengths")})
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_write(path) as f:
+        np.savez_compressed(f, **{k: getattr(episodes, k) for k in (*FIELDS, "lengths")})
     return path
 
 

@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import json
-import os
 import struct
-import tempfile
 import zipfile
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -13,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from . import kernels
+from .atomic import atomic_write
 from .car import Car
 from .exact import flow_rows, free_space_path, free_space_states, free_space_time
 from .goal import Goal
@@ -309,16 +308,8 @@ class ValueFunction:
     def save(self, path) -> Path:
         """Write an uncompressed ``.npz`` (values and JSON metadata) atomically."""
         path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                np.savez(f, values=np.ascontiguousarray(self._u), meta=np.array(json.dumps(self.metadata())))
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        with atomic_write(path) as f:
+            np.savez(f, values=np.ascontiguousarray(self._u), meta=np.array(json.dumps(self.metadata())))
         return path
 
     @classmethod
