@@ -39,8 +39,7 @@ def _solve(args) -> int:
         r = vf.rollout(start)
         print(f"start {name} {tuple(round(float(v), 3) for v in start)}: u={vf.time_to_go(*start):.3f}, "
               f"rollout {'reached' if r.reached else 'FAILED'} in {r.time:.3f} with {r.kinks} kinks")
-    if args.out:
-        print(f"saved {vf.save(args.out)}")
+    print(f"saved {vf.save(args.out or Path(f'{scenario.name}.npz'))}")
     return 0
 
 
@@ -110,7 +109,7 @@ def main(argv=None) -> int:
     p.add_argument("--grid", type=lambda s: tuple(int(v) for v in s.split("x")), default=None, help="e.g. 101x101x72")
     p.add_argument("--controls", default="box", choices=["box", "reeds_shepp", "dubins"])
     p.add_argument("--tol", type=float, default=1e-6)
-    p.add_argument("--out", type=Path, default=None, help="write the value function here (.npz)")
+    p.add_argument("--out", type=Path, default=None, help="where to write the value function (default SCENARIO.npz here)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_solve)
 
