@@ -52,7 +52,9 @@ class HJCarEnv(gym.Env):
     ## Rewards
 
     ``reward_mode="time"`` (default): ``-dt`` every step; ``-collision_penalty`` more on a collision.
-    The return of a successful episode is minus its duration.
+    The return of a successful episode is minus its duration. The penalty (10) exceeds the cost
+    of a whole truncated episode (400 steps of 0.02 = 8): with 1, ending the episode on a wall
+    beats driving on, and PPO learned exactly that (every held-out episode a collision).
     ``reward_mode="shaped"``: the time reward plus ``u(s) - u(s')`` with ``u`` the solver's
     time-to-go (potential-based shaping: the optimal policy is unchanged). Along an optimal path
     the shaped reward is about 0 per step.
@@ -72,7 +74,7 @@ class HJCarEnv(gym.Env):
     ## Arguments
 
     ``gym.make("HJCar-v0", scenario="obstacles", goal_index=None, car=None, grid_shape=None,
-    dt=0.02, position_tol=0.02, heading_tol=0.1, reward_mode="time", collision_penalty=1.0,
+    dt=0.02, position_tol=0.02, heading_tol=0.1, reward_mode="time", collision_penalty=10.0,
     n_rays=0, ray_length=0.5, margin=0.0, render_mode=None, render_field=False)``
 
     * ``scenario``: ``"free"``, ``"obstacles"``, ``"parallel_parking"``, ``"narrow_spot"``.
@@ -99,7 +101,7 @@ class HJCarEnv(gym.Env):
         position_tol: float = 0.02,
         heading_tol: float = 0.1,
         reward_mode: str = "time",
-        collision_penalty: float = 1.0,
+        collision_penalty: float = 10.0,
         n_rays: int = 0,
         ray_length: float = 0.5,
         margin: float = 0.0,

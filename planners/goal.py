@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,6 +60,13 @@ class Goal:
 
     def contains(self, x, y, theta) -> np.ndarray:
         """Whether poses lie in the target set (a point goal contains only itself)."""
+        if isinstance(x, float) and isinstance(y, float) and isinstance(theta, float):
+            # one pose, as in every env step: plain floats are some 20x quicker than numpy here
+            dtheta = (theta - self.theta + math.pi) % (2 * math.pi) - math.pi
+            return (
+                math.hypot(x - self.x, y - self.y) <= self.position_tol + 1e-12
+                and abs(dtheta) <= self.heading_tol + 1e-12
+            )
         near = np.hypot(np.asarray(x) - self.x, np.asarray(y) - self.y) <= self.position_tol + 1e-12
         return near & (np.abs(wrap_angle(np.asarray(theta) - self.theta)) <= self.heading_tol + 1e-12)
 

@@ -314,3 +314,12 @@ def test_bad_inputs_raise_value_errors_naming_the_value(car):
         solve(car, grid, goal=(0.0, 0.0), quiet=True)
     with pytest.raises(ValueError, match="finite"):
         solve(car, grid, goal=(np.nan, 0.0, 0.0), quiet=True)
+
+
+def test_goal_contains_agrees_for_one_pose_and_for_arrays():
+    goal = Goal(0.5, 0.5, 0.0, position_tol=0.02, heading_tol=0.1)
+    rng = np.random.default_rng(13)
+    poses = np.stack([rng.uniform(0.47, 0.53, 3000), rng.uniform(0.47, 0.53, 3000), rng.uniform(-7, 7, 3000)], -1)
+    vector = goal.contains(*poses.T)
+    single = np.array([goal.contains(float(x), float(y), float(t)) for x, y, t in poses])
+    assert 0 < vector.mean() < 1 and np.array_equal(vector, single)
