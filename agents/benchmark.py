@@ -201,12 +201,22 @@ def plan(quick: bool, methods=METHODS, scenarios=None, seeds=(0,), reward_modes=
     ]
 
 
+def merge_results(earlier: list[dict], new: list[dict]) -> list[dict]:
+    """``earlier`` with the rows of ``new`` put in place (same method, env, reward and seed) or
+    appended, ordered by scenario as in a full run."""
+    key = lambda r: (r["env"], r["method"], r["reward"], r["seed"])  # noqa: E731
+    rows = {key(r): r for r in earlier} | {key(r): r for r in new}
+    order = {e: i for i, e in enumerate(SCENARIOS)}
+    methods = {m: i for i, m in enumerate(METHODS)}
+    return sorted(rows.values(), key=lambda r: (order.get(r["env"], len(order)), methods.get(r["method"], 0), r["seed"], r["reward"] != "time"))
+
+
 def write_results(results: list[dict], out: Path, machine: str) -> None:
     """results.json (everything), results.csv and results.md (the table), and two figures."""
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "results.json", "w") as f:
         json.dump({"machine": machine, "results": results}, f, indent=1)
-    cols = ["env", "method", "reward", "seed", "success", "collision", "ratio_mean", "ratio_p90", "regret_mean", "train_seconds", "env_steps"]
+    cols = ["env", "method", "reward", "seed", "success", "collision", "ratio_mean", "ratio_p90", "regret_mean", "remaining_median", "train_seconds", "env_steps"]
     with open(out / "results.csv", "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=cols, extrasaction="ignore")
         w.writeheader()
@@ -273,6 +283,7 @@ def main(argv=None) -> int:
     p.add_argument("--reward-modes", nargs="*", default=["time", "shaped"], choices=["time", "shaped"])
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="parallel processes")
     p.add_argument("--out", type=Path, default=Path("runs/bench"), help="results, figures and tensorboard logs")
+    p.add_argument("--update", action="store_true", help="keep the rows of OUT/results.json that this call does not rerun")
     args = p.parse_args(argv)
     from joblib import Parallel, delayed
 
@@ -285,6 +296,8 @@ def main(argv=None) -> int:
             base.value_function(goal_id)
     t = time.perf_counter()
     results = Parallel(n_jobs=args.jobs, verbose=10)(delayed(execute)(r, args.out / "tensorboard") for r in runs)
+    if args.update and (args.out / "results.json").exists():
+        results = merge_results(json.loads((args.out / "results.json").read_text())["results"], results)
     write_results(results, args.out, machine)
     print((args.out / "results.md").read_text())
     print(f"{len(runs)} runs in {time.perf_counter() - t:.0f} s; results in {args.out}")

@@ -18,6 +18,7 @@ class Episode:
     collision: bool
     time: float  # steps * dt
     optimal_time: float  # the solver's u at the start
+    final_time_to_go: float  # the solver's u where the episode ended (0 inside the goal)
     start: np.ndarray
     states: np.ndarray  # the exact poses, start first
 
@@ -25,6 +26,11 @@ class Episode:
     def ratio(self) -> float:
         """Achieved / optimal time (nan unless successful)."""
         return self.time / self.optimal_time if self.success else math.nan
+
+    @property
+    def remaining(self) -> float:
+        """The fraction of the optimal time still to go at the end (0 at the goal, 1 at the start)."""
+        return self.final_time_to_go / self.optimal_time
 
     @property
     def regret(self) -> float:
@@ -48,6 +54,7 @@ def run_episode(env: gym.Env, policy, seed: int | None = None, options: dict | N
         collision=bool(info["collision"]),
         time=(len(states) - 1) * base_env(env).dt,
         optimal_time=float(optimal),
+        final_time_to_go=float(info["time_to_go"]),
         start=states[0],
         states=np.array(states),
     )
@@ -55,7 +62,8 @@ def run_episode(env: gym.Env, policy, seed: int | None = None, options: dict | N
 
 def summarize(episodes: list[Episode]) -> dict:
     """Success and collision rates; mean, 90th percentile and max of achieved / optimal time and
-    mean regret over successes."""
+    mean regret over successes; over all episodes, the median fraction of the optimal time still
+    to go at the end (progress where nothing succeeds)."""
     ratios = np.array([e.ratio for e in episodes if e.success])
     regrets = np.array([e.regret for e in episodes if e.success])
     stat = (lambda f, a: float(f(a)) if len(a) else math.nan)
@@ -67,6 +75,7 @@ def summarize(episodes: list[Episode]) -> dict:
         "ratio_p90": stat(lambda a: np.percentile(a, 90), ratios),
         "ratio_max": stat(np.max, ratios),
         "regret_mean": stat(np.mean, regrets),
+        "remaining_median": float(np.median([e.remaining for e in episodes])),
     }
 
 

@@ -18,11 +18,18 @@ def test_quick_benchmark_runs_end_to_end(tmp_path):
     rnd = next(r for r in rows if r["method"] == "random")
     assert float(expert["success"]) == 1.0 and float(expert["collision"]) == 0.0
     assert float(rnd["success"]) == 0.0
+    # the expert ends inside the goal; random play ends about where it started
+    assert float(expert["remaining_median"]) < 0.05 < float(rnd["remaining_median"])
     data = json.load(open(tmp_path / "results.json"))
     sac = next(r for r in data["results"] if r["method"] == "sac")
     assert sac["env_steps"] == 1000 and [p["steps"] for p in sac["curve"]][-1] == 1000
     for name in ("results.md", "learning_curves.png", "paths.png"):
         assert (tmp_path / name).stat().st_size > 100
+    # --update reruns one method and keeps every other row
+    assert main(["--quick", "--methods", "random", "--out", str(tmp_path), "--jobs", "1", "--update"]) == 0
+    again = list(csv.DictReader(open(tmp_path / "results.csv")))
+    assert [(r["method"], r["reward"]) for r in again] == [(r["method"], r["reward"]) for r in rows]
+    assert [r for r in again if r["method"] != "random"] == [r for r in rows if r["method"] != "random"]
 
 
 def test_hyperparameter_files_cover_every_run():
