@@ -15,6 +15,7 @@ from numba import njit, prange
 
 BIG = 1e30
 REACHABLE = 1e9  # values at or above this are unreachable
+COLUMN_SWEEPS = 3  # per (x, y) column and pass of the paper's scheme
 PI = math.pi
 TWO_PI = 2.0 * math.pi
 
@@ -28,68 +29,98 @@ TWO_PI = 2.0 * math.pi
 
 
 @njit(parallel=True, cache=True, fastmath=False)
-def paper_sweep(u, fixed, active, cx, cy, ct, ox, oy, ot, si, sj, sk, nchunks, wake):
-    """The paper's upwind update (with |A|/dx, |B|/dy), one pass. Returns the sup-norm change.
+def paper_sweep(u, fixed, active, h, weights, si, sj, sk, ranges, wake):
+    """The paper's upwind update (with |A|/dx, |B|/dy), one pass over the heading ranges
+    ``ranges[r, 0] <= k < ranges[r, 1]`` (one per thread). Returns the sup-norm change.
+
+    Laid out ``(x, y, theta)`` and swept with the heading innermost. Each ``(x, y)`` column of a
+    range is swept in alternating heading directions until it settles (at most
+    ``COLUMN_SWEEPS`` times): the scheme drives straight between grid headings by turning back
+    and forth between two neighbours, and each of those links read before its update would
+    otherwise cost a pass. The update of control ``c`` in slice ``k`` is
+    ``h[k, c] + sum_q weights[k, q, c] * stencil[q]`` over the stencil ``x-, x+, y-, y+, theta-,
+    theta+, node``: the weights ``|A|/dx, |B|/dy, |C|/dtheta`` on the upwind neighbours, divided
+    by their sum (``h`` is 1 over that sum). Values are finite (``BIG`` marks inadmissible and
+    unreached nodes), so ``0 * BIG = 0``; an update with ``BIG`` in its stencil is above
+    ``REACHABLE`` and is not taken.
 
     ``active`` marks nodes a neighbour of which changed by more than ``wake`` since their last
     update (locking, after Bak, McLaughlin & Renzi 2010). The update is a weighted mean of the
     six axis neighbours plus a constant, so a node left asleep is off by at most ``wake`` per
     skipped change; with ``wake = 0`` no value changes at all.
     """
-    nt, nx, ny = u.shape
-    nc = cx.shape[1]
-    res = np.zeros(nchunks)
-    for ch in prange(nchunks):
-        k0 = ch * nt // nchunks
-        k1 = (ch + 1) * nt // nchunks
-        r = 0.0
-        nb = np.empty(7)
-        for kk in range(k1 - k0):
-            k = k0 + kk if sk > 0 else k1 - 1 - kk
-            km = k - 1 if k > 0 else nt - 1
-            kp = k + 1 if k < nt - 1 else 0
-            for ii in range(nx):
-                i = ii if si[k] > 0 else nx - 1 - ii
-                for jj in range(ny):
-                    j = jj if sj[k] > 0 else ny - 1 - jj
-                    if fixed[k, i, j] or not active[k, i, j]:
+    n = ranges.shape[0]
+    res = np.zeros(n)
+    for r in prange(n):
+        res[r] = _paper_chunk(u, fixed, active, h, weights, si, sj, sk, ranges[r, 0], ranges[r, 1], wake)
+    return res.max()
+
+
+@njit(cache=True, fastmath=False)
+def _paper_chunk(u, fixed, active, h, weights, si, sj, sk, k0, k1, wake):
+    """:func:`paper_sweep` on the heading slices ``k0 <= k < k1`` modulo the number of headings
+    (one thread)."""
+    nx, ny, nt = u.shape
+    nc = h.shape[1]
+    m = k1 - k0
+    start = np.empty(m)
+    r = 0.0
+    for ii in range(nx):
+        i = ii if si > 0 else nx - 1 - ii
+        for jj in range(ny):
+            j = jj if sj > 0 else ny - 1 - jj
+            for kk in range(m):
+                k = k0 + kk
+                start[kk] = u[i, j, k + nt if k < 0 else (k - nt if k >= nt else k)]
+            direction = sk
+            changed = True
+            for _ in range(COLUMN_SWEEPS):
+                if not changed:
+                    break
+                changed = False
+                for kk in range(m):
+                    k = k0 + kk if direction > 0 else k1 - 1 - kk
+                    k = k + nt if k < 0 else (k - nt if k >= nt else k)
+                    if fixed[i, j, k] or not active[i, j, k]:
                         continue
-                    active[k, i, j] = False
-                    old = u[k, i, j]
-                    # neighbours indexed by offset + 1 (offset 0 is the node itself)
-                    nb[0] = u[k, i - 1, j]
-                    nb[1] = old
-                    nb[2] = u[k, i + 1, j]
-                    bym = u[k, i, j - 1]
-                    byp = u[k, i, j + 1]
-                    btm = u[km, i, j]
-                    btp = u[kp, i, j]
+                    active[i, j, k] = False
+                    km = k - 1 if k > 0 else nt - 1
+                    kp = k + 1 if k < nt - 1 else 0
+                    old = u[i, j, k]
+                    nb0 = u[i - 1, j, k]
+                    nb1 = u[i + 1, j, k]
+                    nb2 = u[i, j - 1, k]
+                    nb3 = u[i, j + 1, k]
+                    nb4 = u[i, j, km]
+                    nb5 = u[i, j, kp]
                     best = old
                     for c in range(nc):
-                        a = ox[k, c]
-                        b = oy[k, c]
-                        e = ot[k, c]
-                        uy = bym if b < 0 else (byp if b > 0 else old)
-                        ut = btm if e < 0 else (btp if e > 0 else old)
-                        val = (1.0 + cx[k, c] * nb[a + 1] + cy[k, c] * uy + ct[k, c] * ut) / (
-                            cx[k, c] + cy[k, c] + ct[k, c]
-                        )
-                        if val < best and val < REACHABLE:
-                            best = val
-                    if best < old:
-                        u[k, i, j] = best
+                        val = (h[k, c] + weights[k, 0, c] * nb0 + weights[k, 1, c] * nb1 + weights[k, 2, c] * nb2
+                               + weights[k, 3, c] * nb3 + weights[k, 4, c] * nb4 + weights[k, 5, c] * nb5
+                               + weights[k, 6, c] * old)
+                        best = min(best, val)
+                    if best < old and best < REACHABLE:
+                        u[i, j, k] = best
                         diff = old - best if old < REACHABLE else np.inf
-                        if diff > r:
-                            r = diff
                         if diff > wake:
-                            active[k, i - 1, j] = True
-                            active[k, i + 1, j] = True
-                            active[k, i, j - 1] = True
-                            active[k, i, j + 1] = True
-                            active[km, i, j] = True
-                            active[kp, i, j] = True
-        res[ch] = r
-    return res.max()
+                            active[i - 1, j, k] = True
+                            active[i + 1, j, k] = True
+                            active[i, j - 1, k] = True
+                            active[i, j + 1, k] = True
+                            if not (active[i, j, km] and active[i, j, kp]):
+                                active[i, j, km] = True
+                                active[i, j, kp] = True
+                                changed = True
+                direction = -direction
+            for kk in range(m):
+                old = start[kk]
+                k = k0 + kk
+                new = u[i, j, k + nt if k < 0 else (k - nt if k >= nt else k)]
+                if new < old:
+                    diff = old - new if old < REACHABLE else np.inf
+                    if diff > r:
+                        r = diff
+    return r
 
 
 @njit(parallel=True, cache=True, fastmath=False)

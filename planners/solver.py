@@ -61,6 +61,36 @@ def sweep_orders(grid: Grid, n: int, aligned: bool = True) -> tuple[np.ndarray, 
     return si, sj, sk
 
 
+# Motion quadrants in the paper scheme's cycle: the (x, y) sweep order that visits a node's upwind
+# neighbours first for motion into the quadrant, and the heading quadrants (forward motion; reverse
+# motion serves the opposite heading quadrant) that move that way.
+OVERLAP = 0.25
+_MOTION = [((-1, -1), (0, 2)), ((1, -1), (1, 3)), ((1, 1), (0, 2)), ((-1, 1), (1, 3))]
+
+
+def paper_pass(grid: Grid, n: int, threads: int) -> tuple[int, int, int, np.ndarray]:
+    """The (x, y) and heading directions and heading ranges of pass ``n`` of the paper scheme.
+
+    A pass sweeps in the (x, y) order for one quadrant of motion, and only the headings whose
+    forward or reverse motion goes that way (two heading quadrants, half the grid, one range per
+    thread); the other half waits for the next pass, whose quadrant suits it. The 4 quadrants
+    alternate with the heading direction every cycle. Any order is a Gauss-Seidel pass of the
+    same monotone scheme, so the fixed point is that of the 8 classic orders.
+    """
+    (si, sj), quadrants = _MOTION[n % 4]
+    sk = 1 if (n // 4) % 2 == 0 else -1
+    nt = grid.shape[2]
+    per = max(1, threads // 2)
+    ranges = []
+    for q in quadrants:
+        # headings within OVERLAP of a quarter turn of the quadrant too: straight lines close to
+        # an axis turn back and forth across the quadrant's edge
+        a = int(np.ceil((q - OVERLAP) * nt / 4))
+        b = int(np.ceil((q + 1 + OVERLAP) * nt / 4))
+        ranges += [[a + p * (b - a) // per, a + (p + 1) * (b - a) // per] for p in range(per)]
+    return si, sj, sk, np.array(ranges, dtype=np.int64)
+
+
 @dataclass(frozen=True)
 class SolveInfo:
     """What a solve did: scheme and its parameters, passes, residuals and timings."""
@@ -198,7 +228,14 @@ def _paper_tables(car: Car, grid: Grid):
     cx = np.abs(A) / dx
     cy = np.abs(B) / dy
     ct = np.abs(w) * car.W / dt + 0 * th
-    return (cx, cy, ct, np.sign(A).astype(np.int64), np.sign(B).astype(np.int64), (np.sign(w) + 0 * th).astype(np.int64))
+    h = 1.0 / (cx + cy + ct)
+    # weights[k, q, c]: control c's weight on stencil entry q = x-, x+, y-, y+, theta-, theta+, node
+    weights = np.zeros((grid.shape[2], 7, len(v)))
+    for q, (coef, sign) in enumerate(((cx, np.sign(A)), (cy, np.sign(B)), (ct, np.sign(w) + 0 * th))):
+        weights[:, 2 * q, :] = np.where(sign < 0, coef * h, 0.0)
+        weights[:, 2 * q + 1, :] = np.where(sign > 0, coef * h, 0.0)
+        weights[:, 6, :] += np.where(sign == 0, coef * h, 0.0)
+    return h, weights
 
 
 def _semi_lagrangian_tables(car: Car, grid: Grid, tau: float):
@@ -261,8 +298,10 @@ def solve(
     threads : int, optional
         Numba threads (default: all).
     aligned_sweeps : bool
-        Sweep each heading slice along its heading (default) rather than in the 8 classic
-        orders; the same fixed point, reached in fewer passes (see :func:`sweep_orders`).
+        Semi-Lagrangian: sweep each heading slice along its heading (default) rather than in
+        the 8 classic orders; the same fixed point, reached in fewer passes (see
+        :func:`sweep_orders`). The paper's scheme sweeps the 8 classic orders with the heading
+        innermost.
     quiet : bool
         No progress bar (one is shown for solves longer than a second otherwise).
 
@@ -309,6 +348,8 @@ def solve(
         fixed[:, 0, :] = fixed[:, -1, :] = fixed[:, :, 0] = fixed[:, :, -1] = True
     radius = _initialise(car, grid, workspace, goal, mask, u, fixed, init_radius)
 
+    free_nodes = int((~fixed).sum())
+    updates = [0]
     threads = numba.get_num_threads() if threads is None else int(threads)
     previous_threads = numba.get_num_threads()
     numba.set_num_threads(threads)
@@ -316,16 +357,28 @@ def solve(
     if scheme == "paper":
         tables = _paper_tables(car, grid)
         tau = 0.0
-        active = np.ones(u.shape, dtype=np.bool_)
+        # this kernel sweeps the heading innermost, so it works on (x, y, theta) copies
+        u_xyt = np.ascontiguousarray(u.transpose(1, 2, 0))
+        fixed_xyt = np.ascontiguousarray(fixed.transpose(1, 2, 0))
+        active = np.ones(u_xyt.shape, dtype=np.bool_)
+        values = u_xyt
+        free_per_slice = (~fixed_xyt).sum(axis=(0, 1))
         wake = 0.1 * tol
+        last = [np.inf]
 
-        def sweep(order):
-            r = kernels.paper_sweep(u, fixed, active, *tables, *order, threads, wake)
+        def sweep(n):
+            si, sj, sk, ranges = paper_pass(grid, n, threads)
+            r = kernels.paper_sweep(u_xyt, fixed_xyt, active, *tables, si, sj, sk, ranges, wake)
+            updates[0] += sum(int(free_per_slice[a:b].sum()) for a, b in ranges)
+            # a pass covers half the headings: the change over the last two covers them all
+            r, last[0] = max(r, last[0]), r
             if r < tol:
                 # Confirm on every node: a node left asleep (below ``wake``, or through a race
                 # between chunks) must not end the solve early.
                 active[:] = True
-                r = max(r, kernels.paper_sweep(u, fixed, active, *tables, *order, threads, wake))
+                full = np.array([[c * nt // threads, (c + 1) * nt // threads] for c in range(threads)], dtype=np.int64)
+                r = max(r, kernels.paper_sweep(u_xyt, fixed_xyt, active, *tables, si, sj, sk, full, wake))
+                updates[0] += free_nodes
             return r
 
     else:
@@ -334,39 +387,47 @@ def solve(
         tau = tau_cells / speed_cells
         cost = tau * running_cost(controls, energy_weight)
         tables = _semi_lagrangian_tables(car, grid, tau)
+        values = u
 
-        def sweep(order):
+        def sweep(n):
+            order = sweep_orders(grid, n, aligned_sweeps)
+            updates[0] += free_nodes
             return kernels.semi_lagrangian_sweep(u, fixed, cost, *tables, *order, threads)
 
     residuals = []
-    free_nodes = int((~fixed).sum())
     converged = False
-    # Semi-Lagrangian: once the reached set has stopped growing for a cycle of passes, what is still above UNREACHABLE
-    # becomes +inf, so that slowly falling mixtures of the large number neither hold up the
-    # solve nor end up looking like times; the remaining passes are strict. (The paper's scheme
-    # runs as written: its values fall from the large number for tens of passes before any
-    # front forms, so the reached set says nothing early on.)
-    strict = scheme == "paper"
+    # Once the reached set has stopped growing for a cycle of passes, what is still above
+    # UNREACHABLE becomes +inf, so that slowly falling mixtures of the large number neither hold
+    # up the solve nor end up looking like times; the remaining passes are strict. Times are
+    # untouched: a node's value only falls, and a stencil with +inf in it never wins. The paper's
+    # values fall from the large number for tens of passes before any front forms, so there the
+    # front must also have settled (a pass changing no value by more than 1).
+    strict = False
     reached: list[int] = []
     try:
         with tqdm(total=None, desc=f"HJB sweep ({scheme})", unit="pass", delay=1.0, disable=quiet, leave=False) as bar:
             for n in range(max_iterations):
-                r = float(sweep(sweep_orders(grid, n, aligned_sweeps)))
+                r = float(sweep(n))
                 residuals.append(r)
                 bar.update(1)
                 bar.set_postfix(residual=f"{r:.2e}")
                 if not strict:
-                    reached.append(int(np.count_nonzero(u < UNREACHABLE)))
-                    # no growth over a whole cycle of the 8 orders (or 4 cycles in all)
-                    if (len(reached) > 8 and reached[-1] == reached[-9]) or n >= 4 * 8:
-                        u[u >= UNREACHABLE] = kernels.BIG
+                    reached.append(int(np.count_nonzero(values < UNREACHABLE)))
+                    stalled = len(reached) > 8 and reached[-1] == reached[-9]
+                    if (scheme == "paper" and stalled and r < 1.0) or (scheme != "paper" and (stalled or n >= 4 * 8)):
+                        values[values >= UNREACHABLE] = kernels.BIG
                         strict = True
-                    continue
+                        if scheme == "paper":
+                            active[:] = True
+                    if scheme != "paper":
+                        continue
                 if r < tol:
                     converged = True
                     break
     finally:
         numba.set_num_threads(previous_threads)
+    if scheme == "paper":
+        u[:] = u_xyt.transpose(2, 0, 1)
     u[u >= UNREACHABLE] = np.inf
     info = SolveInfo(
         scheme=scheme,
@@ -379,7 +440,7 @@ def solve(
         threads=threads,
         init_radius=float(radius),
         tau=float(tau),
-        node_updates=free_nodes * len(residuals),
+        node_updates=updates[0],
         extra={"tau_cells": tau_cells, "energy_weight": energy_weight},
     )
     return ValueFunction(car=car, grid=grid, goal=goal, workspace=workspace, theta_major=u, info=info)
