@@ -11,6 +11,7 @@ from pathlib import Path
 import platformdirs
 
 from planners import Car, Goal, Grid, ValueFunction, Workspace, solve
+from planners.solver import SOLVER_VERSION
 from planners.value_function import FORMAT_VERSION
 
 _LOADED: dict[Path, ValueFunction] = {}
@@ -24,6 +25,7 @@ def cache_dir() -> Path:
 def cache_key(car: Car, grid: Grid, goal: Goal, workspace: Workspace, solver: dict) -> str:
     spec = {
         "format_version": FORMAT_VERSION,
+        "solver_version": SOLVER_VERSION,
         "car": car.to_dict(),
         "grid": grid.to_dict(),
         "goal": goal.to_dict(),

@@ -15,6 +15,7 @@ from numba import njit, prange
 
 BIG = 1e30
 REACHABLE = 1e9  # values at or above this are unreachable
+MIN_ADMISSIBLE_WEIGHT = 0.5  # semi-Lagrangian feet next to walls, see _interpolate_admissible
 COLUMN_SWEEPS = 3  # per (x, y) column and pass of the paper's scheme
 PI = math.pi
 TWO_PI = 2.0 * math.pi
@@ -147,7 +148,8 @@ def semi_lagrangian_sweep(u, fixed, cost, oi, oj, ok, wx, wy, wt, si, sj, sk, nc
                     if fixed[k, i, j]:
                         continue
                     old = u[k, i, j]
-                    best = old
+                    full = BIG  # over the controls whose stencil is all reached
+                    fallback = BIG
                     for c in range(nc):
                         a0 = i + oi[k, c]
                         b0 = j + oj[k, c]
@@ -170,9 +172,14 @@ def semi_lagrangian_sweep(u, fixed, cost, oi, oj, ok, wx, wy, wt, si, sj, sk, nc
                             (1.0 - fy) * u[t1, a1, b0] + fy * u[t1, a1, b1]
                         )
                         val = cost[c] + (1.0 - ft) * g0 + ft * g1
-                        # an unreachable corner with positive weight leaves val >= REACHABLE
-                        if val < best and val < REACHABLE:
-                            best = val
+                        if val < REACHABLE:
+                            full = min(full, val)
+                        elif full >= REACHABLE:
+                            # a corner with positive weight is unreached or inadmissible
+                            fallback = min(fallback, cost[c] + _interpolate_admissible(u, fixed, t0, t1, a0, a1, b0, b1, fx, fy, ft))
+                    # Where no control has a whole stencil of reached nodes (a front thinner than
+                    # the stencil, next to walls), the admissible corners alone.
+                    best = min(old, full if full < REACHABLE else fallback)
                     if best < old:
                         u[k, i, j] = best
                         diff = old - best if old < REACHABLE else np.inf
@@ -180,6 +187,35 @@ def semi_lagrangian_sweep(u, fixed, cost, oi, oj, ok, wx, wy, wt, si, sj, sk, nc
                             r = diff
         res[ch] = r
     return res.max()
+
+
+@njit(cache=True)
+def _interpolate_admissible(u, fixed, t0, t1, a0, a1, b0, b1, fx, fy, ft):
+    """Trilinear interpolation over the admissible corners only, renormalised, where they carry
+    at least ``MIN_ADMISSIBLE_WEIGHT`` (the foot is nearer free space than the obstacle); ``BIG``
+    otherwise, and wherever an admissible corner is still unreached. Next to a wall the foot of a
+    characteristic lies in free space while a corner lies inside the configuration-space
+    obstacle; without this a front thinner than a cell could not advance and values next to
+    walls would be pessimistic."""
+    total = 0.0
+    weight = 0.0
+    for q in range(8):
+        w = (fx if q & 1 else 1.0 - fx) * (fy if q & 2 else 1.0 - fy) * (ft if q & 4 else 1.0 - ft)
+        if w == 0.0:
+            continue
+        t = t1 if q & 4 else t0
+        a = a1 if q & 1 else a0
+        b = b1 if q & 2 else b0
+        v = u[t, a, b]
+        if v >= REACHABLE:
+            if not fixed[t, a, b]:
+                return BIG  # admissible but unreached
+            continue  # inadmissible
+        total += w * v
+        weight += w
+    if weight < MIN_ADMISSIBLE_WEIGHT:
+        return BIG
+    return total / weight
 
 
 @njit(cache=True)

@@ -1,13 +1,15 @@
 """Solving the HJB equation ``1 = |u_x cos + u_y sin| + W |-d u_x sin + d u_y cos + u_theta|``.
 
-Two schemes, both monotone Gauss-Seidel sweeps in the 8 alternating orders, periodic in theta,
+Two schemes, both monotone Gauss-Seidel sweeps in alternating orders, periodic in theta,
 never updating inadmissible nodes, taking the min with the previous value, stopping when a pass
 changes no value by more than ``tol``:
 
 ``"semi_lagrangian"`` (default)
     ``u(s) = min_c [tau + I[u](Phi_c(s, tau))]`` with the exact flow ``Phi_c`` of each control,
     trilinear ``I`` and ``tau`` of ``tau_cells`` cells, started from the exact local value near the
-    goal. About +0.5% mean error against the exact Reeds-Shepp time on 101 x 101 x 72.
+    goal. About +0.4% mean error against the exact Reeds-Shepp time on 101 x 101 x 72. Next to
+    walls, a node none of whose stencils is wholly admissible interpolates over the admissible
+    corners alone.
 ``"paper"``
     The first-order upwind update of the paper, with the absolute values ``|A|/dx, |B|/dy`` that its
     printed formula drops, started from zero at the goal's nearest node. It overestimates the
@@ -31,6 +33,8 @@ from .grid import Grid
 from .workspace import Workspace
 
 SCHEMES = ("semi_lagrangian", "paper")
+# Raised whenever a solve with the same arguments gives different numbers (cached files are keyed by it).
+SOLVER_VERSION = 2
 # The "large number" admissible nodes start from, and the value above which a node counts as
 # unreachable: stencils that mix in the large number stay far above any true time.
 LARGE = 1e6
@@ -341,7 +345,9 @@ def solve(
     # Admissible nodes start at a large number, inadmissible ones at +inf, as the paper says.
     # An update needs its whole stencil (3 upwind neighbours, or 8 interpolation corners), so
     # from +inf a front thinner than the stencil, as in a tight parking slot, would never
-    # advance; from a large number the values fall until the front has passed.
+    # advance; from a large number the values fall until the front has passed. Semi-Lagrangian
+    # nodes left with no whole stencil of reached nodes then interpolate over their admissible
+    # corners (see kernels._interpolate_admissible), so no mixture with the large number stays.
     u[~fixed] = LARGE
     if scheme == "paper":
         # The outermost nodes are never updated: they hold the car inside the domain.

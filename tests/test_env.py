@@ -212,3 +212,20 @@ def test_fuzz_seeds_and_actions(env, seed, actions):
         assert np.all(np.isfinite(obs)) and math.isfinite(r) and env.observation_space.contains(obs)
         if term:
             break
+
+
+def test_obstacle_course_times_are_times_and_thin_fronts_are_reached():
+    """Finite values are times: mixtures of the solver's large number (up to 1000) once held
+    hundreds of nodes next to the walls; what is left are single nodes in pockets of the grid's
+    configuration space too small for any stencil. A pose in the 0.2-wide passage, sideways, whose
+    stencils all touch the obstacles, gets a time a collision-free rollout achieves."""
+    env = gym.make("HJCar-v0").unwrapped
+    for goal_id in range(len(env.goals)):
+        u = env.value_function(goal_id).values
+        assert np.count_nonzero(u[np.isfinite(u)] > 5.0) <= 5
+    _, info = env.reset(seed=11)
+    start = info["state"]
+    assert abs(start[0]) < 0.01 and abs(start[1] - 0.2) < 0.01  # in the passage, across it
+    out = env.value_function().rollout(start)
+    assert out.reached and not out.collided
+    assert info["optimal_time"] < 1.1 * out.time and out.time < 1.1 * info["optimal_time"]
