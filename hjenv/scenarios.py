@@ -82,6 +82,9 @@ SCENARIOS: dict[str, Scenario] = {
         obstacles=(box(0.1, 0.2, -0.6, 0.3), box(-0.6, -0.1, 0.1, 0.2), box(0.4, 0.8, -0.5, -0.3)),
         goals=((0.5, 0.5, 0.0), (-0.5, -0.2, np.pi / 2), (0.6, -0.8, 0.0)),
         starts=dict(PAPER_STARTS),
+        # the 0.2-wide passage leaves a car 0.08 wide 0.06 each side: 3 cells at 161, 2 at 101,
+        # where the expert dithered (1.6x the optimal time from one start in 200)
+        grid_shape=(161, 161, 96),
         description="three-path obstacle course",
     ),
     "parallel_parking": Scenario(
