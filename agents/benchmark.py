@@ -222,10 +222,31 @@ def write_results(results: list[dict], out: Path, machine: str) -> None:
         w.writeheader()
         w.writerows(results)
     fmt = lambda v: f"{v:.3f}" if isinstance(v, float) else str(v)  # noqa: E731
-    lines = [f"Machine: {machine}", "", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    lines = [f"Machine: {machine}", "", summary_table(results), ""]
+    lines += ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     lines += ["| " + " | ".join(fmt(r[c]) for c in cols) + " |" for r in results]
     (out / "results.md").write_text("\n".join(lines) + "\n")
     _plots(results, out)
+
+
+def summary_table(results: list[dict]) -> str:
+    """Markdown: a row per method (and reward), a column per scenario, each cell
+    ``success (collisions), time / optimal`` (over successes) or, where nothing succeeded,
+    ``success (collisions), remaining left`` (the median fraction of the optimal time still to go
+    at the end)."""
+    envs = [e for e in SCENARIOS if any(r["env"] == e for r in results)]
+    rows: dict[tuple[str, str], dict[str, str]] = {}
+    for r in results:
+        cell = f"{r['success']:.0%} ({r['collision']:.0%})"
+        if r["success"] > 0:
+            cell += f", {r['ratio_mean']:.3f}"
+        elif np.isfinite(r.get("remaining_median", np.inf)):
+            cell += f", {r['remaining_median']:.2f} left"
+        rows.setdefault((r["method"], r["reward"]), {})[r["env"]] = cell
+    lines = ["| method | reward | " + " | ".join(envs) + " |", "|---|---|" + "---|" * len(envs)]
+    for (method, reward), cells in rows.items():
+        lines.append(f"| {method} | {reward} | " + " | ".join(cells.get(e, "") for e in envs) + " |")
+    return "\n".join(lines)
 
 
 def _plots(results: list[dict], out: Path) -> None:

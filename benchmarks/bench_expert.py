@@ -27,7 +27,7 @@ def main(argv=None):
     p.add_argument("--envs", nargs="*", default=SCENARIOS)
     args = p.parse_args(argv)
     print(f"machine: {platform.node()} {platform.machine()} cores={os.cpu_count()} python={platform.python_version()}")
-    print(f"{'env':<26}{'success':>9}{'collisions':>11}{'mean':>8}{'p90':>8}{'max':>8}{'vs RS':>8}{'seconds':>9}")
+    print(f"{'env':<26}{'success':>9}{'collisions':>11}{'mean':>8}{'p90':>8}{'max':>8}{'max>=.5s':>9}{'vs RS':>8}{'seconds':>9}")
     for env_id in args.envs:
         env = gym.make(env_id)
         expert = HJExpert(env)
@@ -40,9 +40,12 @@ def main(argv=None):
             car, goal = env.unwrapped.car, env.unwrapped.goals[0].pose
             r = [e.time / free_space_time(car, e.start, goal) for e in episodes if e.success]
             vs_rs = f"{np.mean(r):.3f}"
+        # a start a few steps from the goal is quantised by dt: one step more is 15% at 0.14 s
+        long = [e.ratio for e in episodes if e.success and e.optimal_time >= 0.5]
         print(f"{env_id:<26}{stats['success']:>9.1%}{round(stats['collision'] * stats['episodes']):>11d}"
-              f"{stats['ratio_mean']:>8.3f}{stats['ratio_p90']:>8.3f}{stats['ratio_max']:>8.3f}{vs_rs:>8}{seconds:>9.1f}")
-    print("ratios: achieved time (steps x dt) / the solver's time-to-go at the start")
+              f"{stats['ratio_mean']:>8.3f}{stats['ratio_p90']:>8.3f}{stats['ratio_max']:>8.3f}{max(long, default=np.nan):>9.3f}"
+              f"{vs_rs:>8}{seconds:>9.1f}")
+    print("ratios: achieved time (steps x dt) / the solver's time-to-go at the start; max>=.5s: over starts at least 0.5 s away")
 
 
 if __name__ == "__main__":

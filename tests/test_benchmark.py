@@ -25,6 +25,8 @@ def test_quick_benchmark_runs_end_to_end(tmp_path):
     assert sac["env_steps"] == 1000 and [p["steps"] for p in sac["curve"]][-1] == 1000
     for name in ("results.md", "learning_curves.png", "paths.png"):
         assert (tmp_path / name).stat().st_size > 100
+    summary = (tmp_path / "results.md").read_text()
+    assert "| expert | time | 100% (0%), " in summary and "| random | time | 0% (" in summary
     # --update reruns one method and keeps every other row
     assert main(["--quick", "--methods", "random", "--out", str(tmp_path), "--jobs", "1", "--update"]) == 0
     again = list(csv.DictReader(open(tmp_path / "results.csv")))
