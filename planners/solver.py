@@ -304,8 +304,7 @@ def solve(
     aligned_sweeps : bool
         Semi-Lagrangian: sweep each heading slice along its heading (default) rather than in
         the 8 classic orders; the same fixed point, reached in fewer passes (see
-        :func:`sweep_orders`). The paper's scheme sweeps the 8 classic orders with the heading
-        innermost.
+        :func:`sweep_orders`). The paper's scheme has its own order (see :func:`paper_pass`).
     quiet : bool
         No progress bar (one is shown for solves longer than a second otherwise).
 
@@ -360,7 +359,8 @@ def solve(
     previous_threads = numba.get_num_threads()
     numba.set_num_threads(threads)
     dx, dy, dt = grid.spacing
-    if scheme == "paper":
+    paper = scheme == "paper"
+    if paper:
         tables = _paper_tables(car, grid)
         tau = 0.0
         # this kernel sweeps the heading innermost, so it works on (x, y, theta) copies
@@ -420,19 +420,19 @@ def solve(
                 if not strict:
                     reached.append(int(np.count_nonzero(values < UNREACHABLE)))
                     stalled = len(reached) > 8 and reached[-1] == reached[-9]
-                    if (scheme == "paper" and stalled and r < 1.0) or (scheme != "paper" and (stalled or n >= 4 * 8)):
+                    if (stalled and r < 1.0) if paper else (stalled or n >= 4 * 8):
                         values[values >= UNREACHABLE] = kernels.BIG
                         strict = True
-                        if scheme == "paper":
+                        if paper:
                             active[:] = True
-                    if scheme != "paper":
-                        continue
+                    if not paper:
+                        continue  # semi-Lagrangian: no convergence test before the switch
                 if r < tol:
                     converged = True
                     break
     finally:
         numba.set_num_threads(previous_threads)
-    if scheme == "paper":
+    if paper:
         u[:] = u_xyt.transpose(2, 0, 1)
     u[u >= UNREACHABLE] = np.inf
     info = SolveInfo(
