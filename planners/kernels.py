@@ -30,7 +30,7 @@ TWO_PI = 2.0 * math.pi
 
 
 @njit(parallel=True, cache=True, fastmath=False)
-def paper_sweep(u, fixed, active, h, weights, si, sj, sk, ranges, wake):
+def paper_sweep(u, fixed, active, h, weights, side, si, sj, sk, ranges, wake):
     """The paper's upwind update (with |A|/dx, |B|/dy), one pass over the heading ranges
     ``ranges[r, 0] <= k < ranges[r, 1]`` (one per thread). Returns the sup-norm change.
 
@@ -39,9 +39,10 @@ def paper_sweep(u, fixed, active, h, weights, si, sj, sk, ranges, wake):
     ``COLUMN_SWEEPS`` times): the scheme drives straight between grid headings by turning back
     and forth between two neighbours, and each of those links read before its update would
     otherwise cost a pass. The update of control ``c`` in slice ``k`` is
-    ``h[k, c] + sum_q weights[k, q, c] * stencil[q]`` over the stencil ``x-, x+, y-, y+, theta-,
-    theta+, node``: the weights ``|A|/dx, |B|/dy, |C|/dtheta`` on the upwind neighbours, divided
-    by their sum (``h`` is 1 over that sum). Values are finite (``BIG`` marks inadmissible and
+    ``h[k, c] + sum_a weights[k, c, a] * u[upwind neighbour along axis a]`` for the axes
+    ``a = x, y, theta``, the neighbour on the ``+`` side where ``side[k, c, a]`` is 1: the
+    weights ``|A|/dx, |B|/dy, |C|/dtheta`` divided by their sum (``h`` is 1 over that sum),
+    three terms where a full stencil would carry seven, four of them zero. Values are finite (``BIG`` marks inadmissible and
     unreached nodes), so ``0 * BIG = 0``; an update with ``BIG`` in its stencil is above
     ``REACHABLE`` and is not taken.
 
@@ -53,12 +54,12 @@ def paper_sweep(u, fixed, active, h, weights, si, sj, sk, ranges, wake):
     n = ranges.shape[0]
     res = np.zeros(n)
     for r in prange(n):
-        res[r] = _paper_chunk(u, fixed, active, h, weights, si, sj, sk, ranges[r, 0], ranges[r, 1], wake)
+        res[r] = _paper_chunk(u, fixed, active, h, weights, side, si, sj, sk, ranges[r, 0], ranges[r, 1], wake)
     return res.max()
 
 
 @njit(cache=True, fastmath=False)
-def _paper_chunk(u, fixed, active, h, weights, si, sj, sk, k0, k1, wake):
+def _paper_chunk(u, fixed, active, h, weights, side, si, sj, sk, k0, k1, wake):
     """:func:`paper_sweep` on the heading slices ``k0 <= k < k1`` modulo the number of headings
     (one thread)."""
     nx, ny, nt = u.shape
@@ -88,17 +89,18 @@ def _paper_chunk(u, fixed, active, h, weights, si, sj, sk, k0, k1, wake):
                     km = k - 1 if k > 0 else nt - 1
                     kp = k + 1 if k < nt - 1 else 0
                     old = u[i, j, k]
-                    nb0 = u[i - 1, j, k]
-                    nb1 = u[i + 1, j, k]
-                    nb2 = u[i, j - 1, k]
-                    nb3 = u[i, j + 1, k]
-                    nb4 = u[i, j, km]
-                    nb5 = u[i, j, kp]
+                    # the upwind neighbour of each axis, chosen per control by its side
+                    xm = u[i - 1, j, k]
+                    xp = u[i + 1, j, k]
+                    ym = u[i, j - 1, k]
+                    yp = u[i, j + 1, k]
+                    tm = u[i, j, km]
+                    tp = u[i, j, kp]
                     best = old
                     for c in range(nc):
-                        val = (h[k, c] + weights[k, 0, c] * nb0 + weights[k, 1, c] * nb1 + weights[k, 2, c] * nb2
-                               + weights[k, 3, c] * nb3 + weights[k, 4, c] * nb4 + weights[k, 5, c] * nb5
-                               + weights[k, 6, c] * old)
+                        val = (h[k, c] + weights[k, c, 0] * (xp if side[k, c, 0] else xm)
+                               + weights[k, c, 1] * (yp if side[k, c, 1] else ym)
+                               + weights[k, c, 2] * (tp if side[k, c, 2] else tm))
                         best = min(best, val)
                     if best < old and best < REACHABLE:
                         u[i, j, k] = best

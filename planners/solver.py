@@ -210,7 +210,7 @@ def _initialise(car, grid, workspace, goal, mask, u, fixed, init_radius):
     tgt = np.nonzero(in_target)
     u[tgt[2], tgt[0], tgt[1]] = 0.0
     fixed[tgt[2], tgt[0], tgt[1]] = True
-    if not fixed[mask.transpose(2, 0, 1)].any():
+    if not (u < UNREACHABLE).any():
         # A point goal between nodes with no exact start: seed its nearest node, as the paper does.
         i, j, k = grid.nearest(goal.x, goal.y, goal.theta)
         if not mask[i, j, k]:
@@ -224,22 +224,20 @@ def _initialise(car, grid, workspace, goal, mask, u, fixed, init_radius):
 
 
 def _paper_tables(car: Car, grid: Grid):
+    """``h[k, c]`` and, per axis x, y, theta, the weight ``weights[k, c, axis]`` of control ``c``
+    in slice ``k`` on its upwind neighbour and that neighbour's side ``side[k, c, axis]`` (1 for
+    the ``+`` neighbour). The weights are ``|A|/dx, |B|/dy, |omega| W/dtheta`` over their sum."""
     dx, dy, dt = grid.spacing
     th = grid.theta[:, None]
     v, w = car.control_set.T
     A = v * np.cos(th) - w * car.W * car.d * np.sin(th)
     B = v * np.sin(th) + w * car.W * car.d * np.cos(th)
-    cx = np.abs(A) / dx
-    cy = np.abs(B) / dy
-    ct = np.abs(w) * car.W / dt + 0 * th
-    h = 1.0 / (cx + cy + ct)
-    # weights[k, q, c]: control c's weight on stencil entry q = x-, x+, y-, y+, theta-, theta+, node
-    weights = np.zeros((grid.shape[2], 7, len(v)))
-    for q, (coef, sign) in enumerate(((cx, np.sign(A)), (cy, np.sign(B)), (ct, np.sign(w) + 0 * th))):
-        weights[:, 2 * q, :] = np.where(sign < 0, coef * h, 0.0)
-        weights[:, 2 * q + 1, :] = np.where(sign > 0, coef * h, 0.0)
-        weights[:, 6, :] += np.where(sign == 0, coef * h, 0.0)
-    return h, weights
+    C = w * car.W + 0 * th
+    coef = np.stack([np.abs(A) / dx, np.abs(B) / dy, np.abs(C) / dt], axis=-1)
+    h = 1.0 / coef.sum(axis=-1)
+    weights = coef * h[..., None]
+    side = (np.stack([A, B, C], axis=-1) > 0).astype(np.int8)
+    return h, weights, side
 
 
 def _semi_lagrangian_tables(car: Car, grid: Grid, tau: float):

@@ -107,8 +107,13 @@ def test_goal_line_is_exact_distance(free_vf):
     np.testing.assert_allclose(u, np.abs(x - 0.5), atol=1e-9)
 
 
-def test_paper_scheme_goal_line_is_exact(car):
-    vf = solve(car, Grid((101, 101, 36)), goal=GOAL, scheme="paper", quiet=True)
+@pytest.mark.parametrize("bounds", [None, (-1.2, 1.2, -1.2, 1.2)])
+def test_paper_scheme_goal_line_is_exact(car, bounds):
+    """Also where the walls lie beyond the grid: then only the grid's outermost nodes hold the
+    car in, as in the paper, and the goal's node must still be seeded."""
+    grid = Grid((101, 101, 36))
+    workspace = None if bounds is None else Workspace(bounds=bounds)
+    vf = solve(car, grid, goal=GOAL, workspace=workspace, scheme="paper", quiet=True)
     x = vf.grid.x[(vf.grid.x > -0.5) & (vf.grid.x < 0.8)]
     near = np.abs(x - 0.5) <= 0.3
     u = vf.time_to_go(x, 0.5, 0.0)
