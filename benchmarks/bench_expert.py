@@ -40,7 +40,7 @@ def main(argv=None):
             car, goal = env.unwrapped.car, env.unwrapped.goals[0].pose
             r = [e.time / free_space_time(car, e.start, goal) for e in episodes if e.success]
             vs_rs = f"{np.mean(r):.3f}"
-        # a start a few steps from the goal is quantised by dt: one step more is 15% at 0.14 s
+        # an n-step episode is quantised by up to 1/n (the env starts at least 0.25 s away)
         long = [e.ratio for e in episodes if e.success and e.optimal_time >= 0.5]
         print(f"{env_id:<26}{stats['success']:>9.1%}{round(stats['collision'] * stats['episodes']):>11d}"
               f"{stats['ratio_mean']:>8.3f}{stats['ratio_p90']:>8.3f}{stats['ratio_max']:>8.3f}{max(long, default=np.nan):>9.3f}"

@@ -61,7 +61,7 @@ class HJCarEnv(gym.Env):
 
     ## Starting State
 
-    A random admissible pose with finite time-to-go that is not already in the goal region,
+    A random admissible pose at least ``min_start_time`` (optimal time-to-go) from the goal,
     drawn with ``self.np_random``; or ``reset(options={"start": (x, y, theta)})``. With several
     goals in the scenario one is drawn too, or chosen by ``options={"goal_index": i}``.
 
@@ -75,7 +75,7 @@ class HJCarEnv(gym.Env):
 
     ``gym.make("HJCar-v0", scenario="obstacles", goal_index=None, car=None, grid_shape=None,
     dt=0.02, position_tol=0.02, heading_tol=0.1, reward_mode="time", collision_penalty=10.0,
-    n_rays=0, ray_length=0.5, margin=0.0, render_mode=None, render_field=False)``
+    n_rays=0, ray_length=0.5, margin=0.0, min_start_time=0.25, render_mode=None, render_field=False)``
 
     * ``scenario``: ``"free"``, ``"obstacles"``, ``"parallel_parking"``, ``"narrow_spot"``.
     * ``goal_index``: fix one of the scenario's goals (default: all of them, drawn each reset).
@@ -84,6 +84,10 @@ class HJCarEnv(gym.Env):
     * ``dt``: control period. 0.02 moves the car at most 0.02 per step, half the goal region's
       diameter, so a good policy can stop inside it.
     * ``margin``: safety margin for the solver's admissibility (collisions use the true shapes).
+    * ``min_start_time``: random starts lie at least this optimal time from the goal (0.25 s is
+      12.5 steps). An episode of n steps can only take whole steps, so its achieved / optimal
+      time is quantised by up to 1/n: a start 7 steps away that needs 8 scores 1.14 whatever
+      the policy. 0 allows any start outside the goal region.
     * ``render_field``: draw the time-to-go at the car's heading as background.
 
     All arguments are JSON-serialisable.
@@ -105,6 +109,7 @@ class HJCarEnv(gym.Env):
         n_rays: int = 0,
         ray_length: float = 0.5,
         margin: float = 0.0,
+        min_start_time: float = 0.25,
         render_mode: str | None = None,
         render_field: bool = False,
     ):
@@ -112,6 +117,8 @@ class HJCarEnv(gym.Env):
             raise ValueError(f"reward_mode must be 'time' or 'shaped', got {reward_mode!r}")
         if not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a positive number, got {dt!r}")
+        if not (np.isfinite(min_start_time) and min_start_time >= 0):
+            raise ValueError(f"min_start_time must be a number >= 0, got {min_start_time!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.scenario = get_scenario(scenario)
@@ -119,6 +126,7 @@ class HJCarEnv(gym.Env):
         self.grid = self.scenario.grid(grid_shape)
         self.workspace = self.scenario.workspace(margin)
         self.dt = float(dt)
+        self.min_start_time = float(min_start_time)
         self.reward_mode = reward_mode
         self.collision_penalty = float(collision_penalty)
         self.n_rays = int(n_rays)
@@ -196,13 +204,13 @@ class HJCarEnv(gym.Env):
         x0, x1, y0, y1 = self.workspace.bounds
         for _ in range(10000):
             s = np.array([self.np_random.uniform(x0, x1), self.np_random.uniform(y0, y1), self.np_random.uniform(-math.pi, math.pi)])
-            if (
-                np.isfinite(self.time_to_go(*s))
-                and not self.goal.contains(*s)
-                and not self._world.collides(*s)
-            ):
+            u = self.time_to_go(*s)
+            if np.isfinite(u) and u >= self.min_start_time and not self.goal.contains(*s) and not self._world.collides(*s):
                 return s
-        raise RuntimeError("found no admissible start with finite time-to-go in 10000 draws")
+        raise RuntimeError(
+            f"found no admissible start with finite time-to-go of at least min_start_time={self.min_start_time} "
+            "in 10000 draws"
+        )
 
     def step(self, action):
         a = np.asarray(action, dtype=np.float64)

@@ -207,6 +207,8 @@ def test_record_video_writes_an_episode(tmp_path):
 @given(seed=st.integers(0, 2**31 - 1), actions=st.lists(st.tuples(st.floats(-3, 3), st.floats(-3, 3)), min_size=1, max_size=40))
 def test_fuzz_seeds_and_actions(env, seed, actions):
     obs, info = env.reset(seed=seed)
+    assert info["optimal_time"] >= env.unwrapped.min_start_time == 0.25
+    assert not env.unwrapped.goal.contains(*info["state"])
     for a in actions:
         obs, r, term, trunc, info = env.step(np.array(a, np.float32))
         assert np.all(np.isfinite(obs)) and math.isfinite(r) and env.observation_space.contains(obs)
@@ -229,3 +231,9 @@ def test_obstacle_course_times_are_times_and_thin_fronts_are_reached():
     out = env.value_function().rollout(start)
     assert out.reached and not out.collided
     assert info["optimal_time"] < 1.1 * out.time and out.time < 1.1 * info["optimal_time"]
+
+
+@pytest.mark.parametrize("kwargs, name", [({"min_start_time": -1.0}, "min_start_time"), ({"dt": 0.0}, "dt"), ({"reward_mode": "fast"}, "reward_mode")])
+def test_bad_env_arguments_raise_naming_the_argument(kwargs, name):
+    with pytest.raises(ValueError, match=name):
+        gym.make("HJCar-v0", **SMALL, **kwargs)
