@@ -30,7 +30,7 @@ TWO_PI = 2.0 * math.pi
 
 
 @njit(parallel=True, cache=True, fastmath=False)
-def paper_sweep(u, fixed, active, h, weights, side, si, sj, sk, ranges, wake):
+def paper_sweep(u, fixed, active, h, planar, wt, st, si, sj, sk, ranges, wake):
     """The paper's upwind update (with |A|/dx, |B|/dy), one pass over the heading ranges
     ``ranges[r, 0] <= k < ranges[r, 1]`` (one per thread). Returns the sup-norm change.
 
@@ -39,11 +39,11 @@ def paper_sweep(u, fixed, active, h, weights, side, si, sj, sk, ranges, wake):
     ``COLUMN_SWEEPS`` times): the scheme drives straight between grid headings by turning back
     and forth between two neighbours, and each of those links read before its update would
     otherwise cost a pass. The update of control ``c`` in slice ``k`` is
-    ``h[k, c] + sum_a weights[k, c, a] * u[upwind neighbour along axis a]`` for the axes
-    ``a = x, y, theta``, the neighbour on the ``+`` side where ``side[k, c, a]`` is 1: the
-    weights ``|A|/dx, |B|/dy, |C|/dtheta`` divided by their sum (``h`` is 1 over that sum),
-    three terms where a full stencil would carry seven, four of them zero. Values are finite (``BIG`` marks inadmissible and
-    unreached nodes), so ``0 * BIG = 0``; an update with ``BIG`` in its stencil is above
+    ``h + sum_q planar[k, q, c] u[q] + wt[k, c] u[theta neighbour]`` over ``q = x-, x+, y-, y+``:
+    the weights ``|A|/dx, |B|/dy, |C|/dtheta`` on the upwind neighbours divided by their sum
+    (``h`` is 1 over that sum). The x and y part is computed once per column, since re-sweeps
+    of a column change none of those neighbours. Values are finite (``BIG`` marks inadmissible
+    and unreached nodes), so ``0 * BIG = 0``; an update with ``BIG`` in its stencil is above
     ``REACHABLE`` and is not taken.
 
     ``active`` marks nodes a neighbour of which changed by more than ``wake`` since their last
@@ -54,34 +54,57 @@ def paper_sweep(u, fixed, active, h, weights, side, si, sj, sk, ranges, wake):
     n = ranges.shape[0]
     res = np.zeros(n)
     for r in prange(n):
-        res[r] = _paper_chunk(u, fixed, active, h, weights, side, si, sj, sk, ranges[r, 0], ranges[r, 1], wake)
+        res[r] = _paper_chunk(u, fixed, active, h, planar, wt, st, si, sj, sk, ranges[r, 0], ranges[r, 1], wake)
     return res.max()
 
 
 @njit(cache=True, fastmath=False)
-def _paper_chunk(u, fixed, active, h, weights, side, si, sj, sk, k0, k1, wake):
+def _paper_chunk(u, fixed, active, h, planar, wt, st, si, sj, sk, k0, k1, wake):
     """:func:`paper_sweep` on the heading slices ``k0 <= k < k1`` modulo the number of headings
     (one thread)."""
     nx, ny, nt = u.shape
     nc = h.shape[1]
     m = k1 - k0
     start = np.empty(m)
+    # h + the x and y terms of each control, per heading of the column: those neighbours lie in
+    # other columns, which no re-sweep of this one changes
+    base = np.empty((m, nc))
     r = 0.0
     for ii in range(nx):
         i = ii if si > 0 else nx - 1 - ii
         for jj in range(ny):
             j = jj if sj > 0 else ny - 1 - jj
+            awake = False
             for kk in range(m):
                 k = k0 + kk
-                start[kk] = u[i, j, k + nt if k < 0 else (k - nt if k >= nt else k)]
+                k = k + nt if k < 0 else (k - nt if k >= nt else k)
+                if active[i, j, k] and not fixed[i, j, k]:
+                    awake = True
+                    break
+            if not awake:
+                continue
+            for kk in range(m):
+                k = k0 + kk
+                k = k + nt if k < 0 else (k - nt if k >= nt else k)
+                start[kk] = u[i, j, k]
+                if fixed[i, j, k]:
+                    continue
+                xm = u[i - 1, j, k]
+                xp = u[i + 1, j, k]
+                ym = u[i, j - 1, k]
+                yp = u[i, j + 1, k]
+                for c in range(nc):
+                    base[kk, c] = (h[k, c] + planar[k, 0, c] * xm + planar[k, 1, c] * xp
+                                   + planar[k, 2, c] * ym + planar[k, 3, c] * yp)
             direction = sk
             changed = True
             for _ in range(COLUMN_SWEEPS):
                 if not changed:
                     break
                 changed = False
-                for kk in range(m):
-                    k = k0 + kk if direction > 0 else k1 - 1 - kk
+                for n in range(m):
+                    kk = n if direction > 0 else m - 1 - n
+                    k = k0 + kk
                     k = k + nt if k < 0 else (k - nt if k >= nt else k)
                     if fixed[i, j, k] or not active[i, j, k]:
                         continue
@@ -89,19 +112,11 @@ def _paper_chunk(u, fixed, active, h, weights, side, si, sj, sk, k0, k1, wake):
                     km = k - 1 if k > 0 else nt - 1
                     kp = k + 1 if k < nt - 1 else 0
                     old = u[i, j, k]
-                    # the upwind neighbour of each axis, chosen per control by its side
-                    xm = u[i - 1, j, k]
-                    xp = u[i + 1, j, k]
-                    ym = u[i, j - 1, k]
-                    yp = u[i, j + 1, k]
                     tm = u[i, j, km]
                     tp = u[i, j, kp]
                     best = old
                     for c in range(nc):
-                        val = (h[k, c] + weights[k, c, 0] * (xp if side[k, c, 0] else xm)
-                               + weights[k, c, 1] * (yp if side[k, c, 1] else ym)
-                               + weights[k, c, 2] * (tp if side[k, c, 2] else tm))
-                        best = min(best, val)
+                        best = min(best, base[kk, c] + wt[k, c] * (tp if st[k, c] else tm))
                     if best < old and best < REACHABLE:
                         u[i, j, k] = best
                         diff = old - best if old < REACHABLE else np.inf

@@ -224,20 +224,21 @@ def _initialise(car, grid, workspace, goal, mask, u, fixed, init_radius):
 
 
 def _paper_tables(car: Car, grid: Grid):
-    """``h[k, c]`` and, per axis x, y, theta, the weight ``weights[k, c, axis]`` of control ``c``
-    in slice ``k`` on its upwind neighbour and that neighbour's side ``side[k, c, axis]`` (1 for
-    the ``+`` neighbour). The weights are ``|A|/dx, |B|/dy, |omega| W/dtheta`` over their sum."""
+    """``h[k, c]``, ``planar[k, q, c]``: control ``c``'s weight in slice ``k`` on the neighbours
+    ``q = x-, x+, y-, y+`` (zero but on the upwind one of each axis), and ``wt[k, c]`` on its
+    heading neighbour, the ``+`` one where ``st[k, c]``. The weights are ``|A|/dx, |B|/dy,
+    |omega| W/dtheta`` over their sum, ``h`` 1 over that sum."""
     dx, dy, dt = grid.spacing
     th = grid.theta[:, None]
     v, w = car.control_set.T
     A = v * np.cos(th) - w * car.W * car.d * np.sin(th)
     B = v * np.sin(th) + w * car.W * car.d * np.cos(th)
     C = w * car.W + 0 * th
-    coef = np.stack([np.abs(A) / dx, np.abs(B) / dy, np.abs(C) / dt], axis=-1)
-    h = 1.0 / coef.sum(axis=-1)
-    weights = coef * h[..., None]
-    side = (np.stack([A, B, C], axis=-1) > 0).astype(np.int8)
-    return h, weights, side
+    cx, cy, ct = np.abs(A) / dx, np.abs(B) / dy, np.abs(C) / dt
+    h = 1.0 / (cx + cy + ct)
+    planar = np.stack([np.where(A < 0, cx * h, 0.0), np.where(A > 0, cx * h, 0.0),
+                       np.where(B < 0, cy * h, 0.0), np.where(B > 0, cy * h, 0.0)], axis=1)
+    return h, planar, ct * h, (C > 0).astype(np.int8)
 
 
 def _semi_lagrangian_tables(car: Car, grid: Grid, tau: float):
