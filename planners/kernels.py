@@ -30,7 +30,7 @@ TWO_PI = 2.0 * math.pi
 
 
 @njit(parallel=True, cache=True, fastmath=False)
-def paper_sweep(u, fixed, active, h, planar, wt, st, si, sj, sk, ranges, wake):
+def paper_sweep(u, fixed, active, h, planar, wt, turn, si, sj, sk, ranges, wake):
     """The paper's upwind update (with |A|/dx, |B|/dy), one pass over the heading ranges
     ``ranges[r, 0] <= k < ranges[r, 1]`` (one per thread). Returns the sup-norm change.
 
@@ -54,12 +54,12 @@ def paper_sweep(u, fixed, active, h, planar, wt, st, si, sj, sk, ranges, wake):
     n = ranges.shape[0]
     res = np.zeros(n)
     for r in prange(n):
-        res[r] = _paper_chunk(u, fixed, active, h, planar, wt, st, si, sj, sk, ranges[r, 0], ranges[r, 1], wake)
+        res[r] = _paper_chunk(u, fixed, active, h, planar, wt, turn, si, sj, sk, ranges[r, 0], ranges[r, 1], wake)
     return res.max()
 
 
 @njit(cache=True, fastmath=False)
-def _paper_chunk(u, fixed, active, h, planar, wt, st, si, sj, sk, k0, k1, wake):
+def _paper_chunk(u, fixed, active, h, planar, wt, turn, si, sj, sk, k0, k1, wake):
     """:func:`paper_sweep` on the heading slices ``k0 <= k < k1`` modulo the number of headings
     (one thread)."""
     nx, ny, nt = u.shape
@@ -69,6 +69,7 @@ def _paper_chunk(u, fixed, active, h, planar, wt, st, si, sj, sk, k0, k1, wake):
     # h + the x and y terms of each control, per heading of the column: those neighbours lie in
     # other columns, which no re-sweep of this one changes
     base = np.empty((m, nc))
+    straight = np.empty(m)  # the least over the controls that do not turn
     r = 0.0
     for ii in range(nx):
         i = ii if si > 0 else nx - 1 - ii
@@ -96,6 +97,11 @@ def _paper_chunk(u, fixed, active, h, planar, wt, st, si, sj, sk, k0, k1, wake):
                 for c in range(nc):
                     base[kk, c] = (h[k, c] + planar[k, 0, c] * xm + planar[k, 1, c] * xp
                                    + planar[k, 2, c] * ym + planar[k, 3, c] * yp)
+                least = BIG
+                for c in range(nc):
+                    if turn[c] == 0:
+                        least = min(least, base[kk, c])
+                straight[kk] = least
             direction = sk
             changed = True
             for _ in range(COLUMN_SWEEPS):
@@ -114,9 +120,15 @@ def _paper_chunk(u, fixed, active, h, planar, wt, st, si, sj, sk, k0, k1, wake):
                     old = u[i, j, k]
                     tm = u[i, j, km]
                     tp = u[i, j, kp]
-                    best = old
+                    # two independent chains of minima, one per turning direction
+                    left = min(old, straight[kk])
+                    right = BIG
                     for c in range(nc):
-                        best = min(best, base[kk, c] + wt[k, c] * (tp if st[k, c] else tm))
+                        if turn[c] > 0:
+                            left = min(left, base[kk, c] + wt[k, c] * tp)
+                        elif turn[c] < 0:
+                            right = min(right, base[kk, c] + wt[k, c] * tm)
+                    best = min(left, right)
                     if best < old and best < REACHABLE:
                         u[i, j, k] = best
                         diff = old - best if old < REACHABLE else np.inf

@@ -226,7 +226,7 @@ def _initialise(car, grid, workspace, goal, mask, u, fixed, init_radius):
 def _paper_tables(car: Car, grid: Grid):
     """``h[k, c]``, ``planar[k, q, c]``: control ``c``'s weight in slice ``k`` on the neighbours
     ``q = x-, x+, y-, y+`` (zero but on the upwind one of each axis), and ``wt[k, c]`` on its
-    heading neighbour, the ``+`` one where ``st[k, c]``. The weights are ``|A|/dx, |B|/dy,
+    heading neighbour, the ``+`` one where ``turn[c]``, the sign of omega, is 1. The weights are ``|A|/dx, |B|/dy,
     |omega| W/dtheta`` over their sum, ``h`` 1 over that sum."""
     dx, dy, dt = grid.spacing
     th = grid.theta[:, None]
@@ -238,7 +238,7 @@ def _paper_tables(car: Car, grid: Grid):
     h = 1.0 / (cx + cy + ct)
     planar = np.stack([np.where(A < 0, cx * h, 0.0), np.where(A > 0, cx * h, 0.0),
                        np.where(B < 0, cy * h, 0.0), np.where(B > 0, cy * h, 0.0)], axis=1)
-    return h, planar, ct * h, (C > 0).astype(np.int8)
+    return h, planar, ct * h, np.sign(w).astype(np.int64)
 
 
 def _semi_lagrangian_tables(car: Car, grid: Grid, tau: float):
