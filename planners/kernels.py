@@ -162,7 +162,6 @@ def semi_lagrangian_sweep(u, fixed, cost, oi, oj, ok, wx, wy, wt, si, sj, sk, nc
     translation invariant, so these depend on the heading slice and the control only.
     """
     nt, nx, ny = u.shape
-    nc = oi.shape[1]
     res = np.zeros(nchunks)
     for ch in prange(nchunks):
         k0 = ch * nt // nchunks
@@ -177,38 +176,7 @@ def semi_lagrangian_sweep(u, fixed, cost, oi, oj, ok, wx, wy, wt, si, sj, sk, nc
                     if fixed[k, i, j]:
                         continue
                     old = u[k, i, j]
-                    full = BIG  # over the controls whose stencil is all reached
-                    fallback = BIG
-                    for c in range(nc):
-                        a0 = i + oi[k, c]
-                        b0 = j + oj[k, c]
-                        fx = wx[k, c]
-                        fy = wy[k, c]
-                        a1 = a0 + 1 if fx > 0.0 else a0
-                        b1 = b0 + 1 if fy > 0.0 else b0
-                        if a0 < 0 or a1 >= nx or b0 < 0 or b1 >= ny:
-                            continue
-                        t0 = k + ok[k, c]
-                        t0 = t0 % nt
-                        t1 = t0 + 1
-                        if t1 == nt:
-                            t1 = 0
-                        ft = wt[k, c]
-                        g0 = (1.0 - fx) * ((1.0 - fy) * u[t0, a0, b0] + fy * u[t0, a0, b1]) + fx * (
-                            (1.0 - fy) * u[t0, a1, b0] + fy * u[t0, a1, b1]
-                        )
-                        g1 = (1.0 - fx) * ((1.0 - fy) * u[t1, a0, b0] + fy * u[t1, a0, b1]) + fx * (
-                            (1.0 - fy) * u[t1, a1, b0] + fy * u[t1, a1, b1]
-                        )
-                        val = cost[c] + (1.0 - ft) * g0 + ft * g1
-                        if val < REACHABLE:
-                            full = min(full, val)
-                        elif full >= REACHABLE:
-                            # a corner with positive weight is unreached or inadmissible
-                            fallback = min(fallback, cost[c] + _interpolate_admissible(u, fixed, t0, t1, a0, a1, b0, b1, fx, fy, ft))
-                    # Where no control has a whole stencil of reached nodes (a front thinner than
-                    # the stencil, next to walls), the admissible corners alone.
-                    best = min(old, full if full < REACHABLE else fallback)
+                    best = _semi_lagrangian_node(u, fixed, cost, oi, oj, ok, wx, wy, wt, k, i, j)
                     if best < old:
                         u[k, i, j] = best
                         diff = old - best if old < REACHABLE else np.inf
@@ -216,6 +184,108 @@ def semi_lagrangian_sweep(u, fixed, cost, oi, oj, ok, wx, wy, wt, si, sj, sk, nc
                             r = diff
         res[ch] = r
     return res.max()
+
+
+@njit(cache=True, fastmath=False)
+def semi_lagrangian_nodes(u, fixed, cost, oi, oj, ok, wx, wy, wt, nodes, repeats, tol):
+    """The update of :func:`semi_lagrangian_sweep` on the nodes ``(k, i, j)`` of ``nodes`` only,
+    in turn, up to ``repeats`` times or until no value changes by more than ``tol``. Returns the
+    largest total change of a node. For nodes coupled tightly to each other, such as those next
+    to walls that interpolate over their admissible corners: a pass over all nodes moves such a
+    loop only one step."""
+    n = nodes.shape[0]
+    start = np.empty(n)
+    for q in range(n):
+        start[q] = u[nodes[q, 0], nodes[q, 1], nodes[q, 2]]
+    for _ in range(repeats):
+        r = 0.0
+        for q in range(n):
+            k, i, j = nodes[q, 0], nodes[q, 1], nodes[q, 2]
+            old = u[k, i, j]
+            best = _semi_lagrangian_node(u, fixed, cost, oi, oj, ok, wx, wy, wt, k, i, j)
+            if best < old:
+                u[k, i, j] = best
+                r = max(r, old - best if old < REACHABLE else np.inf)
+        if r <= tol:
+            break
+    total = 0.0
+    for q in range(n):
+        new = u[nodes[q, 0], nodes[q, 1], nodes[q, 2]]
+        if new < start[q]:
+            total = max(total, start[q] - new if start[q] < REACHABLE else np.inf)
+    return total
+
+
+@njit(cache=True, fastmath=False)
+def _semi_lagrangian_node(u, fixed, cost, oi, oj, ok, wx, wy, wt, k, i, j):
+    """The least of ``u[k, i, j]`` and its semi-Lagrangian update."""
+    nt, nx, ny = u.shape
+    nc = oi.shape[1]
+    old = u[k, i, j]
+    full = BIG  # over the controls whose stencil is all reached
+    fallback = BIG
+    for c in range(nc):
+        a0 = i + oi[k, c]
+        b0 = j + oj[k, c]
+        fx = wx[k, c]
+        fy = wy[k, c]
+        a1 = a0 + 1 if fx > 0.0 else a0
+        b1 = b0 + 1 if fy > 0.0 else b0
+        if a0 < 0 or a1 >= nx or b0 < 0 or b1 >= ny:
+            continue
+        t0 = k + ok[k, c]
+        t0 = t0 % nt
+        t1 = t0 + 1
+        if t1 == nt:
+            t1 = 0
+        ft = wt[k, c]
+        g0 = (1.0 - fx) * ((1.0 - fy) * u[t0, a0, b0] + fy * u[t0, a0, b1]) + fx * (
+            (1.0 - fy) * u[t0, a1, b0] + fy * u[t0, a1, b1]
+        )
+        g1 = (1.0 - fx) * ((1.0 - fy) * u[t1, a0, b0] + fy * u[t1, a0, b1]) + fx * (
+            (1.0 - fy) * u[t1, a1, b0] + fy * u[t1, a1, b1]
+        )
+        val = cost[c] + (1.0 - ft) * g0 + ft * g1
+        if val < REACHABLE:
+            full = min(full, val)
+        elif full >= REACHABLE:
+            # a corner with positive weight is unreached or inadmissible
+            fallback = min(fallback, cost[c] + _interpolate_admissible(u, fixed, t0, t1, a0, a1, b0, b1, fx, fy, ft))
+    # Where no control has a whole stencil of reached nodes (a front thinner than the stencil,
+    # next to walls), the admissible corners alone.
+    return min(old, full if full < REACHABLE else fallback)
+
+
+@njit(cache=True, fastmath=False)
+def thin_stencil_nodes(inadmissible, oi, oj, ok, wx, wy, wt):
+    """Admissible nodes no control of which has a whole stencil of admissible corners inside
+    the grid: those that update from their admissible corners alone."""
+    nt, nx, ny = inadmissible.shape
+    nc = oi.shape[1]
+    out = np.zeros(inadmissible.shape, dtype=np.bool_)
+    for k in range(nt):
+        for i in range(nx):
+            for j in range(ny):
+                if inadmissible[k, i, j]:
+                    continue
+                thin = True
+                for c in range(nc):
+                    a0 = i + oi[k, c]
+                    b0 = j + oj[k, c]
+                    a1 = a0 + 1 if wx[k, c] > 0.0 else a0
+                    b1 = b0 + 1 if wy[k, c] > 0.0 else b0
+                    if a0 < 0 or a1 >= nx or b0 < 0 or b1 >= ny:
+                        continue
+                    t0 = (k + ok[k, c]) % nt
+                    t1 = t0 + 1 if wt[k, c] > 0.0 else t0
+                    t1 = 0 if t1 == nt else t1
+                    if not (inadmissible[t0, a0, b0] or inadmissible[t0, a0, b1] or inadmissible[t0, a1, b0]
+                            or inadmissible[t0, a1, b1] or inadmissible[t1, a0, b0] or inadmissible[t1, a0, b1]
+                            or inadmissible[t1, a1, b0] or inadmissible[t1, a1, b1]):
+                        thin = False
+                        break
+                out[k, i, j] = thin
+    return out
 
 
 @njit(cache=True)

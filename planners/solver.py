@@ -34,13 +34,15 @@ from .workspace import Workspace
 
 SCHEMES = ("semi_lagrangian", "paper")
 # Raised whenever a solve with the same arguments gives different numbers (cached files are keyed by it).
-SOLVER_VERSION = 2
+SOLVER_VERSION = 3
 # The "large number" admissible nodes start from, and the value above which a node counts as
 # unreachable: stencils that mix in the large number stay far above any true time.
 LARGE = 1e6
 # Free-space paths up to this long are collision-checked one by one to seed the solve.
 PATH_CHECKED_RADIUS = 0.2
 UNREACHABLE = 1e3
+# At most this many re-sweeps of the thin-stencil nodes after each semi-Lagrangian pass.
+THIN_REPEATS = 20
 ORDERS = [(si, sj, sk) for si in (1, -1) for sj in (1, -1) for sk in (1, -1)]
 
 
@@ -394,10 +396,17 @@ def solve(
         tables = _semi_lagrangian_tables(car, grid, tau)
         values = u
 
+        # Nodes next to walls with no whole admissible stencil depend on each other in loops that
+        # a pass moves one step: after every pass they are re-swept among themselves.
+        thin = np.argwhere(kernels.thin_stencil_nodes(~mask.transpose(2, 0, 1), *tables) & ~fixed)
+
         def sweep(n):
             order = sweep_orders(grid, n, aligned_sweeps)
             updates[0] += free_nodes
-            return kernels.semi_lagrangian_sweep(u, fixed, cost, *tables, *order, threads)
+            r = kernels.semi_lagrangian_sweep(u, fixed, cost, *tables, *order, threads)
+            if len(thin):
+                r = max(r, kernels.semi_lagrangian_nodes(u, fixed, cost, *tables, thin, THIN_REPEATS, tol))
+            return r
 
     residuals = []
     converged = False

@@ -226,6 +226,30 @@ def test_result_does_not_depend_on_thread_count(car, scheme):
     np.testing.assert_allclose(one.values[finite], two.values[finite], atol=1e-5)
 
 
+def test_thin_stencil_resweeps_agree_and_leave_fewer_large_values(car, monkeypatch):
+    """Re-sweeping the wall nodes that interpolate over their admissible corners is another
+    Gauss-Seidel order of the same scheme: the same values almost everywhere, in fewer passes.
+    Next to those nodes the values are not unique (what is still a mixture of the large number
+    when the front settles becomes +inf), and the re-sweeps settle more of them as times."""
+    import planners.solver as solver_module
+    from hjenv.scenarios import get_scenario
+
+    scenario = get_scenario("parallel_parking")
+    grid, workspace = scenario.grid((81, 81, 48)), scenario.workspace()
+    thin = solver_module.kernels.thin_stencil_nodes(
+        ~workspace.admissible_mask(car, grid).transpose(2, 0, 1),
+        *solver_module._semi_lagrangian_tables(car, grid, 0.5 * grid.spacing[0]),
+    )
+    assert thin.sum() > 0  # the kerb and the parked cars give some
+    resweep = solve(car, grid, goal=scenario.goals[0], workspace=workspace, quiet=True)
+    monkeypatch.setattr(solver_module, "THIN_REPEATS", 0)
+    plain = solve(car, grid, goal=scenario.goals[0], workspace=workspace, quiet=True)
+    finite = np.isfinite(plain.values) & np.isfinite(resweep.values)
+    assert np.mean(np.abs(resweep.values[finite] - plain.values[finite]) <= 2e-3) > 0.99
+    assert (resweep.values[finite] > 5).sum() <= (plain.values[finite] > 5).sum()
+    assert resweep.info.iterations < plain.info.iterations
+
+
 def test_solve_records_convergence(free_vf):
     info = free_vf.info
     assert info.converged and info.iterations == len(info.residuals) and info.residuals[-1] < info.tol
