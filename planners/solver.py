@@ -34,7 +34,7 @@ from .workspace import Workspace
 
 SCHEMES = ("semi_lagrangian", "paper")
 # Raised whenever a solve with the same arguments gives different numbers (cached files are keyed by it).
-SOLVER_VERSION = 3
+SOLVER_VERSION = 4
 # The "large number" admissible nodes start from, and the value above which a node counts as
 # unreachable: stencils that mix in the large number stay far above any true time.
 LARGE = 1e6
@@ -397,14 +397,16 @@ def solve(
         values = u
 
         # Nodes next to walls with no whole admissible stencil depend on each other in loops that
-        # a pass moves one step: after every pass they are re-swept among themselves.
+        # a pass moves one step: after every strict pass they are re-swept among themselves.
+        # (Before the switch it would hasten mixtures of the large number below UNREACHABLE,
+        # which then fall slowly as "times": 106 passes instead of 58 on the obstacle course.)
         thin = np.argwhere(kernels.thin_stencil_nodes(~mask.transpose(2, 0, 1), *tables) & ~fixed)
 
         def sweep(n):
             order = sweep_orders(grid, n, aligned_sweeps)
             updates[0] += free_nodes
             r = kernels.semi_lagrangian_sweep(u, fixed, cost, *tables, *order, threads)
-            if len(thin):
+            if strict and len(thin):
                 r = max(r, kernels.semi_lagrangian_nodes(u, fixed, cost, *tables, thin, THIN_REPEATS, tol))
             return r
 
