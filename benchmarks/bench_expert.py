@@ -31,7 +31,8 @@ def main(argv=None):
     for env_id in args.envs:
         env = gym.make(env_id)
         expert = HJExpert(env)
-        env.reset(seed=0)  # solve or load the value functions before timing
+        for goal_id in range(len(env.unwrapped.goals)):  # solve or load the value functions before timing
+            env.unwrapped.value_function(goal_id)
         t = time.perf_counter()
         stats, episodes = evaluate(expert, env, n_episodes=args.episodes, seed=0, progress=False)
         seconds = time.perf_counter() - t
