@@ -216,7 +216,7 @@ def semi_lagrangian_nodes(u, fixed, cost, oi, oj, ok, wx, wy, wt, nodes, repeats
     return total
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=False, inline="always")  # inlined: a call per node costs 20% of a pass
 def _semi_lagrangian_node(u, fixed, cost, oi, oj, ok, wx, wy, wt, k, i, j):
     """The least of ``u[k, i, j]`` and its semi-Lagrangian update."""
     nt, nx, ny = u.shape

@@ -406,7 +406,7 @@ def solve(
             order = sweep_orders(grid, n, aligned_sweeps)
             updates[0] += free_nodes
             r = kernels.semi_lagrangian_sweep(u, fixed, cost, *tables, *order, threads)
-            if strict and len(thin):
+            if strict:
                 r = max(r, kernels.semi_lagrangian_nodes(u, fixed, cost, *tables, thin, THIN_REPEATS, tol))
             return r
 
