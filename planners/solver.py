@@ -228,8 +228,8 @@ def _initialise(car, grid, workspace, goal, mask, u, fixed, init_radius):
 def _paper_tables(car: Car, grid: Grid):
     """``h[k, c]``, ``planar[k, q, c]``: control ``c``'s weight in slice ``k`` on the neighbours
     ``q = x-, x+, y-, y+`` (zero but on the upwind one of each axis), and ``wt[k, c]`` on its
-    heading neighbour, the ``+`` one where ``turn[c]``, the sign of omega, is 1. The weights are ``|A|/dx, |B|/dy,
-    |omega| W/dtheta`` over their sum, ``h`` 1 over that sum."""
+    heading neighbour, the ``+`` one where ``turn[c]``, the sign of omega, is 1. The weights
+    are ``|A|/dx, |B|/dy, |omega| W/dtheta`` over their sum, ``h`` 1 over that sum."""
     dx, dy, dt = grid.spacing
     th = grid.theta[:, None]
     v, w = car.control_set.T

@@ -236,12 +236,12 @@ def test_thin_stencil_resweeps_agree_and_leave_fewer_large_values(car, monkeypat
 
     scenario = get_scenario("parallel_parking")
     grid, workspace = scenario.grid((81, 81, 48)), scenario.workspace()
+    resweep = solve(car, grid, goal=scenario.goals[0], workspace=workspace, quiet=True)
     thin = solver_module.kernels.thin_stencil_nodes(
         ~workspace.admissible_mask(car, grid).transpose(2, 0, 1),
-        *solver_module._semi_lagrangian_tables(car, grid, 0.5 * grid.spacing[0]),
+        *solver_module._semi_lagrangian_tables(car, grid, resweep.info.tau),
     )
-    assert thin.sum() > 0  # the kerb and the parked cars give some
-    resweep = solve(car, grid, goal=scenario.goals[0], workspace=workspace, quiet=True)
+    assert thin.sum() > 0  # the kerb and the parked cars give some, at the solver's own step
     monkeypatch.setattr(solver_module, "THIN_REPEATS", 0)
     plain = solve(car, grid, goal=scenario.goals[0], workspace=workspace, quiet=True)
     finite = np.isfinite(plain.values) & np.isfinite(resweep.values)
