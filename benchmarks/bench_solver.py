@@ -1,7 +1,9 @@
 """The paper's free-space problem: speed and accuracy of both schemes against the exact
 Reeds-Shepp time. Prints the machine and one table; run ``python benchmarks/bench_solver.py``.
 
-Options: ``--quick`` (small grids), ``--paper-size N`` (the paper scheme on N^3, default 200).
+Options: ``--quick`` (small grids), ``--paper-size N`` (the paper scheme on N^3, default 200),
+``--repeat R`` (solve each grid R times, default 3: the seconds column gives the least and the
+median, since a shared machine's speed varies from run to run).
 """
 
 from __future__ import annotations
@@ -39,16 +41,28 @@ def errors(vf, car, starts):
     return rel.mean(), np.percentile(rel, 95)
 
 
-def row(name, shape, vf, rel):
+def timed_solve(repeat, *args, **kwargs):
+    """The value function of the last of ``repeat`` solves, and the seconds of each."""
+    seconds = []
+    for _ in range(repeat):
+        vf = solve(*args, quiet=True, **kwargs)
+        seconds.append(vf.info.seconds)
+    return vf, seconds
+
+
+def row(name, shape, vf, seconds, rel):
     i = vf.info
-    print(f"{name:<16} {'x'.join(map(str, shape)):>12} {i.iterations:>6} {i.seconds:>8.2f} "
-          f"{i.ns_per_node_update:>9.1f} {100 * rel[0]:>+9.2f}% {100 * rel[1]:>+9.2f}%")
+    ns = 1e9 * (min(seconds) - i.mask_seconds) / max(i.node_updates, 1)
+    timing = f"{min(seconds):.2f} / {np.median(seconds):.2f}"
+    print(f"{name:<16} {'x'.join(map(str, shape)):>12} {i.iterations:>6} {timing:>13} "
+          f"{ns:>9.1f} {100 * rel[0]:>+9.2f}% {100 * rel[1]:>+9.2f}%")
 
 
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--quick", action="store_true")
     p.add_argument("--paper-size", type=int, default=200)
+    p.add_argument("--repeat", type=int, default=3)
     args = p.parse_args(argv)
     print(f"machine: {platform.node()} {platform.machine()} {platform.processor() or ''} "
           f"cores={os.cpu_count()} numba_threads={numba.get_num_threads()} python={platform.python_version()}")
@@ -56,18 +70,17 @@ def main(argv=None):
     starts = interior_starts(car, 300 if args.quick else 2000)
     solve(car, Grid((21, 21, 8)), quiet=True)  # compile the kernels outside the timings
     solve(car, Grid((21, 21, 8)), scheme="paper", quiet=True)
-    print(f"{'scheme':<16} {'grid':>12} {'iters':>6} {'seconds':>8} {'ns/node':>9} {'mean err':>10} {'p95 err':>10}")
+    # ns/node: per node and pass (a paper pass visits each node at least once, and sweeps its
+    # line both ways and its column until it settles)
+    print(f"{'scheme':<16} {'grid':>12} {'passes':>6} {'s least/median':>13} {'ns/node':>9} {'mean err':>10} {'p95 err':>10}")
     sl = [(61, 61, 48)] if args.quick else [(101, 101, 72), (149, 149, 108)]
     for shape in sl:
-        vf = solve(car, Grid(shape), goal=GOAL, quiet=True)
-        row("semi_lagrangian", shape, vf, errors(vf, car, starts))
-    for shape in [(61, 61, 48)] if args.quick else [(121, 121, 72)]:
-        vf = solve(car, Grid(shape), goal=GOAL, scheme="paper", quiet=True)
-        row("paper", shape, vf, errors(vf, car, starts))
-    if not args.quick:
-        n = args.paper_size
-        vf = solve(car, Grid((n, n, n)), goal=GOAL, scheme="paper", quiet=True)
-        row("paper", (n, n, n), vf, errors(vf, car, starts))
+        vf, seconds = timed_solve(args.repeat, car, Grid(shape), goal=GOAL)
+        row("semi_lagrangian", shape, vf, seconds, errors(vf, car, starts))
+    paper = [(61, 61, 48)] if args.quick else [(121, 121, 72), (args.paper_size,) * 3]
+    for shape in paper:
+        vf, seconds = timed_solve(args.repeat, car, Grid(shape), goal=GOAL, scheme="paper")
+        row("paper", shape, vf, seconds, errors(vf, car, starts))
     try:
         import hj_reachability  # noqa: F401
 

@@ -16,141 +16,211 @@ from numba import njit, prange
 BIG = 1e30
 REACHABLE = 1e9  # values at or above this are unreachable
 MIN_ADMISSIBLE_WEIGHT = 0.5  # semi-Lagrangian feet next to walls, see _interpolate_admissible
-COLUMN_SWEEPS = 3  # per (x, y) column and pass of the paper's scheme
+COLUMN_SWEEPS = 6  # at most, per visit of an (x, y) column in the paper's scheme
 PI = math.pi
 TWO_PI = 2.0 * math.pi
 
 # ---------------------------------------------------------------------------------------------
-# Sweeps. Each call is one Gauss-Seidel pass in one of the 8 orders (si, sj, sk = +-1).
-# Parallel over contiguous heading chunks, each swept in order; a chunk reads its neighbour's edge
-# slice as the neighbour writes it. Both updates are monotone (min with the previous value) and
-# every value read is some iterate >= the fixed point, so every interleaving converges to the same
-# fixed point; only the path to it depends on the thread count.
+# Sweeps. Each call is one Gauss-Seidel pass. Both updates are monotone (min with the previous
+# value), so from a start above the solution every value read is an iterate at least the greatest
+# solution below the start, and every order and interleaving converges to that same solution.
+# The semi-Lagrangian pass runs in parallel over contiguous heading chunks, each reading its
+# neighbour's edge slice as the neighbour writes it; the paper's pass over chunks of which no two
+# are heading neighbours, so its result does not depend on the thread count at all.
 # ---------------------------------------------------------------------------------------------
 
 
-@njit(parallel=True, cache=True, fastmath=False)
-def paper_sweep(u, fixed, active, h, planar, wt, turn, si, sj, sk, ranges, wake):
-    """The paper's upwind update (with |A|/dx, |B|/dy), one pass over the heading ranges
-    ``ranges[r, 0] <= k < ranges[r, 1]`` (one per thread). Returns the sup-norm change.
+@njit(parallel=True, cache=True, fastmath=True)  # every value is finite (BIG, not inf)
+def paper_sweep(u, fixed, active, h, planar, wt, turn, sk, chunks, wake):
+    """The paper's upwind update (with |A|/dx, |B|/dy), one pass over ``chunks``: rows
+    ``(k0, k1, axis, outer, inner)``, each the heading slices ``k0 <= k < k1`` (modulo the number
+    of headings) and its sweep order (see :func:`_paper_chunk`), one thread each; no two may be
+    heading neighbours. The outermost ``(x, y)`` nodes must be fixed: they are never visited.
+    Returns the sup-norm change.
 
-    Laid out ``(x, y, theta)`` and swept with the heading innermost. Each ``(x, y)`` column of a
-    range is swept in alternating heading directions until it settles (at most
-    ``COLUMN_SWEEPS`` times): the scheme drives straight between grid headings by turning back
-    and forth between two neighbours, and each of those links read before its update would
-    otherwise cost a pass. The update of control ``c`` in slice ``k`` is
+    Laid out ``(x, y, theta)``. The update of control ``c`` in slice ``k`` is
     ``h + sum_q planar[k, q, c] u[q] + wt[k, c] u[theta neighbour]`` over ``q = x-, x+, y-, y+``:
     the weights ``|A|/dx, |B|/dy, |C|/dtheta`` on the upwind neighbours divided by their sum
-    (``h`` is 1 over that sum). The x and y part is computed once per column, since re-sweeps
-    of a column change none of those neighbours. Values are finite (``BIG`` marks inadmissible
-    and unreached nodes), so ``0 * BIG = 0``; an update with ``BIG`` in its stencil is above
-    ``REACHABLE`` and is not taken.
+    (``h`` is 1 over that sum). Values are finite (``BIG`` marks inadmissible nodes), so
+    ``0 * BIG = 0``; an update with ``BIG`` in its stencil is above ``REACHABLE`` and is not taken.
 
     ``active`` marks nodes a neighbour of which changed by more than ``wake`` since their last
     update (locking, after Bak, McLaughlin & Renzi 2010). The update is a weighted mean of the
     six axis neighbours plus a constant, so a node left asleep is off by at most ``wake`` per
     skipped change; with ``wake = 0`` no value changes at all.
     """
-    n = ranges.shape[0]
+    n = chunks.shape[0]
     res = np.zeros(n)
     for r in prange(n):
-        res[r] = _paper_chunk(u, fixed, active, h, planar, wt, turn, si, sj, sk, ranges[r, 0], ranges[r, 1], wake)
+        k0, k1, axis, outer, inner = chunks[r, 0], chunks[r, 1], chunks[r, 2], chunks[r, 3], chunks[r, 4]
+        res[r] = _paper_chunk(u, fixed, active, h, planar, wt, turn, sk, k0, k1, axis, outer, inner, wake)
     return res.max()
 
 
-@njit(cache=True, fastmath=False)
-def _paper_chunk(u, fixed, active, h, planar, wt, turn, si, sj, sk, k0, k1, wake):
-    """:func:`paper_sweep` on the heading slices ``k0 <= k < k1`` modulo the number of headings
-    (one thread)."""
+@njit(cache=True, fastmath=True)
+def _paper_chunk(u, fixed, active, h, planar, wt, turn, sk, k0, k1, axis, outer, inner, wake):
+    """:func:`paper_sweep` on the heading slices ``k0 <= k < k1`` (one thread).
+
+    Lines of ``(x, y)`` columns along axis ``1 - axis`` are taken in the ``outer`` direction
+    (+-1) along ``axis``; each line is swept in the ``inner`` direction and then back. The
+    headings of a chunk lie within 45 degrees of ``axis``, where the car's centre moves along
+    ``axis`` one way, but to both sides of it: turning left and right in turn (as the scheme
+    does to drive straight between grid headings) it moves across, back and forth, since the
+    centre lies ahead of the rear axle. Sweeping each line both ways takes in both sides.
+
+    Each column is swept in alternating heading directions until it settles (at most
+    ``COLUMN_SWEEPS`` times), for the same reason along the heading. The x and y part of each
+    control's update is computed once per column: no re-sweep of a column changes it.
+    """
     nx, ny, nt = u.shape
     nc = h.shape[1]
     m = k1 - k0
+    kidx = np.empty(m, np.int64)
+    for kk in range(m):
+        kidx[kk] = (k0 + kk) % nt
+    below = kidx[0] - 1 if kidx[0] > 0 else nt - 1  # the heading neighbours of the chunk's ends
+    above = kidx[m - 1] + 1 if kidx[m - 1] < nt - 1 else 0
+    # the controls that do not turn, turn left (read theta+) and turn right (read theta-)
+    straight_c = np.nonzero(turn == 0)[0]
+    left_c = np.nonzero(turn > 0)[0]
+    right_c = np.nonzero(turn < 0)[0]
+    # this chunk's tables, control-major and contiguous along the heading
+    hl = np.empty((nc, m))
+    pl = np.empty((nc, 4, m))
+    wl = np.empty((nc, m))
+    for c in range(nc):
+        for kk in range(m):
+            hl[c, kk] = h[kidx[kk], c]
+            wl[c, kk] = wt[kidx[kk], c]
+            for q in range(4):
+                pl[c, q, kk] = planar[kidx[kk], q, c]
+    base = np.empty((nc, m))
+    straight = np.empty(m)
+    away = np.empty(m)
+    col = np.empty(m + 2)  # the column, between the heading neighbours of its ends
     start = np.empty(m)
-    # h + the x and y terms of each control, per heading of the column: those neighbours lie in
-    # other columns, which no re-sweep of this one changes
-    base = np.empty((m, nc))
-    straight = np.empty(m)  # the least over the controls that do not turn
+    fix = np.empty(m, np.bool_)
+    act = np.empty(m, np.bool_)
+    woke = np.empty(m, np.bool_)
+    xm = np.empty(m)
+    xp = np.empty(m)
+    ym = np.empty(m)
+    yp = np.empty(m)
+    n_outer = nx if axis == 0 else ny
+    n_inner = ny if axis == 0 else nx
     r = 0.0
-    for ii in range(nx):
-        i = ii if si > 0 else nx - 1 - ii
-        for jj in range(ny):
-            j = jj if sj > 0 else ny - 1 - jj
+    # the outermost nodes are never updated (the caller fixes them): interior lines and columns only
+    lo, hi = 1, n_inner - 2
+    for oo in range(n_outer - 2):
+        o = 1 + oo if outer > 0 else n_outer - 2 - oo
+        for qq in range(2 * (n_inner - 2)):
+            forward = (qq < n_inner - 2) == (inner > 0)
+            step = qq if qq < n_inner - 2 else qq - (n_inner - 2)
+            q = lo + step if forward else hi - step
+            i = o if axis == 0 else q
+            j = q if axis == 0 else o
             awake = False
             for kk in range(m):
-                k = k0 + kk
-                k = k + nt if k < 0 else (k - nt if k >= nt else k)
-                if active[i, j, k] and not fixed[i, j, k]:
+                if active[i, j, kidx[kk]]:
                     awake = True
                     break
             if not awake:
                 continue
             for kk in range(m):
-                k = k0 + kk
-                k = k + nt if k < 0 else (k - nt if k >= nt else k)
-                start[kk] = u[i, j, k]
-                if fixed[i, j, k]:
-                    continue
-                xm = u[i - 1, j, k]
-                xp = u[i + 1, j, k]
-                ym = u[i, j - 1, k]
-                yp = u[i, j + 1, k]
-                for c in range(nc):
-                    base[kk, c] = (h[k, c] + planar[k, 0, c] * xm + planar[k, 1, c] * xp
-                                   + planar[k, 2, c] * ym + planar[k, 3, c] * yp)
-                least = BIG
-                for c in range(nc):
-                    if turn[c] == 0:
-                        least = min(least, base[kk, c])
-                straight[kk] = least
+                k = kidx[kk]
+                col[kk + 1] = u[i, j, k]
+                start[kk] = col[kk + 1]
+                fix[kk] = fixed[i, j, k]
+                act[kk] = active[i, j, k]
+                woke[kk] = False
+                xm[kk] = u[i - 1, j, k]
+                xp[kk] = u[i + 1, j, k]
+                ym[kk] = u[i, j - 1, k]
+                yp[kk] = u[i, j + 1, k]
+            col[0] = u[i, j, below]
+            col[m + 1] = u[i, j, above]
+            for c in range(nc):
+                for kk in range(m):
+                    base[c, kk] = (hl[c, kk] + pl[c, 0, kk] * xm[kk] + pl[c, 1, kk] * xp[kk]
+                                   + pl[c, 2, kk] * ym[kk] + pl[c, 3, kk] * yp[kk])
+            straight[:] = BIG
+            for c in straight_c:
+                for kk in range(m):
+                    straight[kk] = min(straight[kk], base[c, kk])
             direction = sk
             changed = True
             for _ in range(COLUMN_SWEEPS):
                 if not changed:
                     break
                 changed = False
+                # Each update is the least of the controls turning away from the sweep (their
+                # heading neighbour comes later, so is as it was: worked out for the whole
+                # column at once) and of those turning towards it (read from the update just
+                # made: the one link that is done node by node).
+                ahead, behind = (left_c, right_c) if direction > 0 else (right_c, left_c)
+                later = 2 if direction > 0 else 0  # where the heading neighbour turned to lies
+                for kk in range(m):
+                    away[kk] = min(col[kk + 1], straight[kk])
+                for c in ahead:
+                    for kk in range(m):
+                        away[kk] = min(away[kk], base[c, kk] + wl[c, kk] * col[kk + later])
+                previous = col[0] if direction > 0 else col[m + 1]
                 for n in range(m):
                     kk = n if direction > 0 else m - 1 - n
-                    k = k0 + kk
-                    k = k + nt if k < 0 else (k - nt if k >= nt else k)
-                    if fixed[i, j, k] or not active[i, j, k]:
+                    old = col[kk + 1]
+                    if fix[kk] or not act[kk]:
+                        previous = old
                         continue
-                    active[i, j, k] = False
-                    km = k - 1 if k > 0 else nt - 1
-                    kp = k + 1 if k < nt - 1 else 0
-                    old = u[i, j, k]
-                    tm = u[i, j, km]
-                    tp = u[i, j, kp]
-                    # two independent chains of minima, one per turning direction
-                    left = min(old, straight[kk])
-                    right = BIG
-                    for c in range(nc):
-                        if turn[c] > 0:
-                            left = min(left, base[kk, c] + wt[k, c] * tp)
-                        elif turn[c] < 0:
-                            right = min(right, base[kk, c] + wt[k, c] * tm)
-                    best = min(left, right)
+                    act[kk] = False
+                    best = away[kk]
+                    for c in behind:
+                        best = min(best, base[c, kk] + wl[c, kk] * previous)
+                    previous = old
                     if best < old and best < REACHABLE:
-                        u[i, j, k] = best
-                        diff = old - best if old < REACHABLE else np.inf
+                        col[kk + 1] = best
+                        previous = best
+                        diff = old - best  # no admissible node is ever above LARGE < REACHABLE
                         if diff > wake:
-                            active[i - 1, j, k] = True
-                            active[i + 1, j, k] = True
-                            active[i, j - 1, k] = True
-                            active[i, j + 1, k] = True
-                            if not (active[i, j, km] and active[i, j, kp]):
-                                active[i, j, km] = True
-                                active[i, j, kp] = True
+                            woke[kk] = True
+                            if not ((kk == 0 or act[kk - 1]) and (kk == m - 1 or act[kk + 1])):
+                                if kk > 0:
+                                    act[kk - 1] = True
+                                if kk < m - 1:
+                                    act[kk + 1] = True
                                 changed = True
                 direction = -direction
             for kk in range(m):
-                old = start[kk]
-                k = k0 + kk
-                new = u[i, j, k + nt if k < 0 else (k - nt if k >= nt else k)]
-                if new < old:
-                    diff = old - new if old < REACHABLE else np.inf
-                    if diff > r:
-                        r = diff
+                k = kidx[kk]
+                new = col[kk + 1]
+                u[i, j, k] = new
+                active[i, j, k] = act[kk] and not fix[kk]
+                r = max(r, start[kk] - new)
+                if woke[kk]:
+                    active[i - 1, j, k] = True
+                    active[i + 1, j, k] = True
+                    active[i, j - 1, k] = True
+                    active[i, j + 1, k] = True
+            if woke[0]:
+                active[i, j, below] = True
+            if woke[m - 1]:
+                active[i, j, above] = True
     return r
+
+
+@njit(parallel=True, cache=True)
+def theta_major(u, unreachable):
+    """``u[i, j, k]`` laid out ``(theta, x, y)``, ``inf`` where it is ``unreachable`` or above."""
+    nx, ny, nt = u.shape
+    out = np.empty((nt, nx, ny))
+    block = 16  # rows of u read together: each write is a run along y
+    for i in prange(nx):
+        for j0 in range(0, ny, block):
+            j1 = min(j0 + block, ny)
+            for k in range(nt):
+                for j in range(j0, j1):
+                    v = u[i, j, k]
+                    out[k, i, j] = v if v < unreachable else np.inf
+    return out
 
 
 @njit(parallel=True, cache=True, fastmath=False)

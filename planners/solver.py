@@ -12,8 +12,11 @@ changes no value by more than ``tol``:
     corners alone.
 ``"paper"``
     The first-order upwind update of the paper, with the absolute values ``|A|/dx, |B|/dy`` that its
-    printed formula drops, started from zero at the goal's nearest node. It overestimates the
-    time (about +15% mean on 121 x 121 x 72) and converges slowly under refinement.
+    printed formula drops, started from zero at the goal's nearest node and run as written:
+    admissible nodes start at a large number, and those that never get a stencil free of
+    inadmissible nodes keep it, as the paper's outermost nodes do. Every sweep order converges to
+    the same values. It overestimates the time (about +15% mean on 121 x 121 x 72) and converges
+    slowly under refinement.
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ from .workspace import Workspace
 
 SCHEMES = ("semi_lagrangian", "paper")
 # Raised whenever a solve with the same arguments gives different numbers (cached files are keyed by it).
-SOLVER_VERSION = 4
+SOLVER_VERSION = 5
 # The "large number" admissible nodes start from, and the value above which a node counts as
 # unreachable: stencils that mix in the large number stay far above any true time.
 LARGE = 1e6
@@ -67,34 +70,35 @@ def sweep_orders(grid: Grid, n: int, aligned: bool = True) -> tuple[np.ndarray, 
     return si, sj, sk
 
 
-# Motion quadrants in the paper scheme's cycle: the (x, y) sweep order that visits a node's upwind
-# neighbours first for motion into the quadrant, and the heading quadrants (forward motion; reverse
-# motion serves the opposite heading quadrant) that move that way.
-OVERLAP = 0.25
-_MOTION = [((-1, -1), (0, 2)), ((1, -1), (1, 3)), ((1, 1), (0, 2)), ((-1, 1), (1, 3))]
+def paper_pass(grid: Grid, n: int, threads: int) -> tuple[int, list[np.ndarray]]:
+    """The heading direction of pass ``n`` of the paper scheme and its phases: arrays of chunks
+    ``(k0, k1, axis, outer, inner)`` (see :func:`kernels.paper_sweep`), run one after another.
 
-
-def paper_pass(grid: Grid, n: int, threads: int) -> tuple[int, int, int, np.ndarray]:
-    """The (x, y) and heading directions and heading ranges of pass ``n`` of the paper scheme.
-
-    A pass sweeps in the (x, y) order for one quadrant of motion, and only the headings whose
-    forward or reverse motion goes that way (two heading quadrants, half the grid, one range per
-    thread); the other half waits for the next pass, whose quadrant suits it. The 4 quadrants
-    alternate with the heading direction every cycle. Any order is a Gauss-Seidel pass of the
-    same monotone scheme, so the fixed point is that of the 8 classic orders.
+    The headings within 45 degrees of the x axis (0 and pi) are swept in lines along y taken
+    along x, those within 45 degrees of the y axis in lines along x taken along y: a car with
+    such a heading moves along that axis, one way forwards and the other in reverse. Even
+    passes take the lines in the order that serves motion towards +x and +y, odd passes the
+    other; the line and heading directions turn every second pass. No two chunks of a phase
+    are heading neighbours, so the threads never touch each other's nodes and the result is
+    the same for any number of threads. Any order is a Gauss-Seidel pass of the same monotone
+    scheme, and every order converges to the same values: the greatest solution below the start.
     """
-    (si, sj), quadrants = _MOTION[n % 4]
-    sk = 1 if (n // 4) % 2 == 0 else -1
     nt = grid.shape[2]
-    per = max(1, threads // 2)
-    ranges = []
-    for q in quadrants:
-        # headings within OVERLAP of a quarter turn of the quadrant too: straight lines close to
-        # an axis turn back and forth across the quadrant's edge
-        a = int(np.ceil((q - OVERLAP) * nt / 4))
-        b = int(np.ceil((q + 1 + OVERLAP) * nt / 4))
-        ranges += [[a + p * (b - a) // per, a + (p + 1) * (b - a) // per] for p in range(per)]
-    return si, sj, sk, np.array(ranges, dtype=np.int64)
+    outer = -1 if n % 2 == 0 else 1
+    sk = 1 if (n // 2) % 2 == 0 else -1
+    per = max(1, -(-threads // 2))  # chunks per quarter of the headings, run in two phases if more than one
+    phases = []
+    for axis, centres in ((0, (0, 4)), (1, (2, 6))):  # in eighths of a turn
+        split = [[] for _ in range(min(per, 2))]
+        for centre in centres:
+            a = int(np.floor((centre - 1) * nt / 8 + 0.5))
+            b = int(np.floor((centre + 1) * nt / 8 + 0.5))
+            for p in range(per):
+                k0, k1 = a + p * (b - a) // per, a + (p + 1) * (b - a) // per
+                if k1 > k0:
+                    split[p % 2].append([k0, k1, axis, outer, sk])
+        phases += [np.array(chunks, dtype=np.int64) for chunks in split if chunks]
+    return sk, phases
 
 
 @dataclass(frozen=True)
@@ -173,18 +177,22 @@ def _clearance(car: Car, workspace: Workspace, goal: Goal) -> float:
 def _initialise(car, grid, workspace, goal, mask, u, fixed, init_radius):
     """Zero on the target set; the exact free-space value where it is provably the true value.
 
-    The free-space optimal path from a node keeps the rear axle within ``(L + |r - g|) / 2`` of
-    the goal's (``L`` its length) and the footprint within that plus ``car.reach``; where this
-    is at most ``init_radius`` and the disk of that radius plus reach is free, the free-space
-    optimum is admissible, hence optimal in the workspace too.
+    ``u`` and ``fixed`` are indexed ``[i, j, k]`` like ``mask`` (views of either layout). The
+    free-space optimal path from a node keeps the rear axle within ``(L + |r - g|) / 2`` of the
+    goal's (``L`` its length) and the footprint within that plus ``car.reach``; where this is at
+    most ``init_radius`` and the disk of that radius plus reach is free, the free-space optimum
+    is admissible, hence optimal in the workspace too.
     """
-    X, Y, T = grid.nodes()
-    in_target = goal.contains(X, Y, T) & mask
+    x, y, theta = grid.x[:, None, None], grid.y[None, :, None], grid.theta[None, None, :]
+    distance = np.hypot(x - goal.x, y - goal.y)  # (nx, ny, 1): no full grid of coordinates
+
+    def nodes_within(r):
+        idx = np.nonzero((distance <= r) & mask)
+        return idx, np.stack([grid.x[idx[0]], grid.y[idx[1]], grid.theta[idx[2]]], axis=-1)
+
     radius = max(0.0, min(init_radius, _clearance(car, workspace, goal) - car.reach))
     if radius > 0:
-        near = (np.hypot(X - goal.x, Y - goal.y) <= 2 * radius + 2 * car.d + goal.position_tol) & mask
-        idx = np.nonzero(near)
-        starts = np.stack([X[idx], Y[idx], T[idx]], axis=-1)
+        idx, starts = nodes_within(2 * radius + 2 * car.d + goal.position_tol)
         samples = goal.samples()
         local = np.min(free_space_time(car, starts[:, None, :], samples[None, :, :]), axis=1)
         rx, ry = car.rear_axle(starts[:, 0], starts[:, 1], starts[:, 2])
@@ -193,35 +201,35 @@ def _initialise(car, grid, workspace, goal, mask, u, fixed, init_radius):
         # |p - g| <= (L + |r - g|) / 2: the path stays within the proven-free disk.
         keep = 0.5 * (local + np.hypot(rx - gx, ry - gy)) <= radius
         sel = tuple(a[keep] for a in idx)
-        u[sel[2], sel[0], sel[1]] = local[keep]
-        fixed[sel[2], sel[0], sel[1]] = True
+        u[sel] = local[keep]
+        fixed[sel] = True
     if init_radius > 0:
         # Beyond the proven disk: the free-space optimum is still the true value wherever its
         # path is collision-free (obstacles only remove paths). Checked every 5 mm of travel.
         # For a target set the time to its centre is an upper bound: a start, not fixed.
-        near = (np.hypot(X - goal.x, Y - goal.y) <= init_radius + 2 * car.d) & mask & ~fixed.transpose(1, 2, 0)
-        idx = np.nonzero(near)
-        starts = np.stack([X[idx], Y[idx], T[idx]], axis=-1)
+        idx, starts = nodes_within(init_radius + 2 * car.d)
         local = free_space_time(car, starts, goal.pose)
         for n in np.nonzero(local <= min(init_radius, PATH_CHECKED_RADIUS))[0]:
+            node = idx[0][n], idx[1][n], idx[2][n]
+            if fixed[node]:
+                continue
             path = free_space_states(car, starts[n], goal.pose, dt=0.005)
             if not workspace.collides(car, path[:, 0], path[:, 1], path[:, 2]).any():
-                i, j, k = idx[0][n], idx[1][n], idx[2][n]
-                u[k, i, j] = min(u[k, i, j], local[n])
-                fixed[k, i, j] = goal.is_point
-    tgt = np.nonzero(in_target)
-    u[tgt[2], tgt[0], tgt[1]] = 0.0
-    fixed[tgt[2], tgt[0], tgt[1]] = True
+                u[node] = min(u[node], local[n])
+                fixed[node] = goal.is_point
+    target = np.nonzero(goal.contains(x, y, theta) & mask)
+    u[target] = 0.0
+    fixed[target] = True
     if not (u < UNREACHABLE).any():
         # A point goal between nodes with no exact start: seed its nearest node, as the paper does.
-        i, j, k = grid.nearest(goal.x, goal.y, goal.theta)
-        if not mask[i, j, k]:
+        node = grid.nearest(goal.x, goal.y, goal.theta)
+        if not mask[node]:
             raise ValueError(
                 f"the grid node nearest the goal ({goal.x}, {goal.y}, {goal.theta}) is inadmissible; "
                 "refine the grid or move the goal"
             )
-        u[k, i, j] = 0.0
-        fixed[k, i, j] = True
+        u[node] = 0.0
+        fixed[node] = True
     return radius
 
 
@@ -339,52 +347,48 @@ def solve(
 
     mask = workspace.admissible_mask(car, grid)
     mask_seconds = time.perf_counter() - t_start
-    nx, ny, nt = grid.shape
-    fixed = np.ascontiguousarray(~mask.transpose(2, 0, 1))
-    u = np.full((nt, nx, ny), kernels.BIG)
+    paper = scheme == "paper"
     # Admissible nodes start at a large number, inadmissible ones at +inf, as the paper says.
     # An update needs its whole stencil (3 upwind neighbours, or 8 interpolation corners), so
     # from +inf a front thinner than the stencil, as in a tight parking slot, would never
     # advance; from a large number the values fall until the front has passed. Semi-Lagrangian
     # nodes left with no whole stencil of reached nodes then interpolate over their admissible
     # corners (see kernels._interpolate_admissible), so no mixture with the large number stays.
-    u[~fixed] = LARGE
-    if scheme == "paper":
+    # The paper's kernel sweeps the heading innermost: it works on (x, y, theta) arrays, the
+    # semi-Lagrangian one on (theta, x, y); ``u`` and ``fixed`` are indexed [i, j, k] either way.
+    if paper:
+        fixed_array = ~mask
+        u_array = np.where(fixed_array, kernels.BIG, LARGE)
+        u, fixed = u_array, fixed_array
         # The outermost nodes are never updated: they hold the car inside the domain.
-        fixed[:, 0, :] = fixed[:, -1, :] = fixed[:, :, 0] = fixed[:, :, -1] = True
+        fixed[0, :, :] = fixed[-1, :, :] = fixed[:, 0, :] = fixed[:, -1, :] = True
+    else:
+        fixed_array = np.ascontiguousarray(~mask.transpose(2, 0, 1))
+        u_array = np.where(fixed_array, kernels.BIG, LARGE)
+        u, fixed = u_array.transpose(1, 2, 0), fixed_array.transpose(1, 2, 0)
     radius = _initialise(car, grid, workspace, goal, mask, u, fixed, init_radius)
 
-    free_nodes = int((~fixed).sum())
+    free_nodes = int((~fixed_array).sum())
     updates = [0]
     threads = numba.get_num_threads() if threads is None else int(threads)
     previous_threads = numba.get_num_threads()
     numba.set_num_threads(threads)
     dx, dy, dt = grid.spacing
-    paper = scheme == "paper"
     if paper:
         tables = _paper_tables(car, grid)
         tau = 0.0
-        # this kernel sweeps the heading innermost, so it works on (x, y, theta) copies
-        u_xyt = np.ascontiguousarray(u.transpose(1, 2, 0))
-        fixed_xyt = np.ascontiguousarray(fixed.transpose(1, 2, 0))
-        active = np.ones(u_xyt.shape, dtype=np.bool_)
-        values = u_xyt
-        free_per_slice = (~fixed_xyt).sum(axis=(0, 1))
+        active = ~fixed_array  # fixed nodes are never updated: asleep until a neighbour wakes them
         wake = 0.1 * tol
-        last = [np.inf]
 
         def sweep(n):
-            si, sj, sk, ranges = paper_pass(grid, n, threads)
-            r = kernels.paper_sweep(u_xyt, fixed_xyt, active, *tables, si, sj, sk, ranges, wake)
-            updates[0] += sum(int(free_per_slice[a:b].sum()) for a, b in ranges)
-            # a pass covers half the headings: the change over the last two covers them all
-            r, last[0] = max(r, last[0]), r
+            sk, phases = paper_pass(grid, n, threads)
+            r = max(kernels.paper_sweep(u_array, fixed_array, active, *tables, sk, chunks, wake) for chunks in phases)
+            updates[0] += free_nodes
             if r < tol:
-                # Confirm on every node: a node left asleep (below ``wake``, or through a race
-                # between chunks) must not end the solve early.
-                active[:] = True
-                full = np.array([[c * nt // threads, (c + 1) * nt // threads] for c in range(threads)], dtype=np.int64)
-                r = max(r, kernels.paper_sweep(u_xyt, fixed_xyt, active, *tables, si, sj, sk, full, wake))
+                # Confirm on every node: a node left asleep (below ``wake``) must not end the
+                # solve early.
+                np.logical_not(fixed_array, out=active)
+                r = max(kernels.paper_sweep(u_array, fixed_array, active, *tables, sk, chunks, wake) for chunks in phases)
                 updates[0] += free_nodes
             return r
 
@@ -394,31 +398,30 @@ def solve(
         tau = tau_cells / speed_cells
         cost = tau * running_cost(controls, energy_weight)
         tables = _semi_lagrangian_tables(car, grid, tau)
-        values = u
 
         # Nodes next to walls with no whole admissible stencil depend on each other in loops that
         # a pass moves one step: after every strict pass they are re-swept among themselves.
         # (Before the switch it would hasten mixtures of the large number below UNREACHABLE,
         # which then fall slowly as "times": 106 passes instead of 58 on the obstacle course.)
-        thin = np.argwhere(kernels.thin_stencil_nodes(~mask.transpose(2, 0, 1), *tables) & ~fixed)
+        thin = np.argwhere(kernels.thin_stencil_nodes(~mask.transpose(2, 0, 1), *tables) & ~fixed_array)
 
         def sweep(n):
             order = sweep_orders(grid, n, aligned_sweeps)
             updates[0] += free_nodes
-            r = kernels.semi_lagrangian_sweep(u, fixed, cost, *tables, *order, threads)
+            r = kernels.semi_lagrangian_sweep(u_array, fixed_array, cost, *tables, *order, threads)
             if strict:
-                r = max(r, kernels.semi_lagrangian_nodes(u, fixed, cost, *tables, thin, THIN_REPEATS, tol))
+                r = max(r, kernels.semi_lagrangian_nodes(u_array, fixed_array, cost, *tables, thin, THIN_REPEATS, tol))
             return r
 
     residuals = []
     converged = False
-    # Once the reached set has stopped growing for a cycle of passes, what is still above
-    # UNREACHABLE becomes +inf, so that slowly falling mixtures of the large number neither hold
-    # up the solve nor end up looking like times; the remaining passes are strict. Times are
-    # untouched: a node's value only falls, and a stencil with +inf in it never wins. The paper's
-    # values fall from the large number for tens of passes before any front forms, so there the
-    # front must also have settled (a pass changing no value by more than 1).
-    strict = False
+    # Semi-Lagrangian: once the reached set has stopped growing for a cycle of passes, what is
+    # still above UNREACHABLE becomes +inf, so that slowly falling mixtures of the large number
+    # neither hold up the solve nor end up looking like times; the remaining passes are strict.
+    # Times are untouched: a node's value only falls, and a stencil with +inf in it never wins.
+    # The paper's scheme runs as written: its nodes that rest on the large number alone keep
+    # it, as the paper's outermost nodes do, and every sweep order reaches the same values.
+    strict = paper
     reached: list[int] = []
     try:
         with tqdm(total=None, desc=f"HJB sweep ({scheme})", unit="pass", delay=1.0, disable=quiet, leave=False) as bar:
@@ -428,23 +431,21 @@ def solve(
                 bar.update(1)
                 bar.set_postfix(residual=f"{r:.2e}")
                 if not strict:
-                    reached.append(int(np.count_nonzero(values < UNREACHABLE)))
-                    stalled = len(reached) > 8 and reached[-1] == reached[-9]
-                    if (stalled and r < 1.0) if paper else (stalled or n >= 4 * 8):
-                        values[values >= UNREACHABLE] = kernels.BIG
+                    reached.append(int(np.count_nonzero(u_array < UNREACHABLE)))
+                    if (len(reached) > 8 and reached[-1] == reached[-9]) or n >= 4 * 8:
+                        u_array[u_array >= UNREACHABLE] = kernels.BIG
                         strict = True
-                        if paper:
-                            active[:] = True
-                    if not paper:
-                        continue  # semi-Lagrangian: no convergence test before the switch
+                    continue  # no convergence test before the switch
                 if r < tol:
                     converged = True
                     break
     finally:
         numba.set_num_threads(previous_threads)
     if paper:
-        u[:] = u_xyt.transpose(2, 0, 1)
-    u[u >= UNREACHABLE] = np.inf
+        u = kernels.theta_major(u_array, UNREACHABLE)
+    else:
+        u = u_array
+        u[u >= UNREACHABLE] = np.inf
     info = SolveInfo(
         scheme=scheme,
         tol=float(tol),

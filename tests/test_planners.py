@@ -223,7 +223,36 @@ def test_result_does_not_depend_on_thread_count(car, scheme):
     two = solve(car, grid, goal=GOAL, scheme=scheme, threads=2, quiet=True, tol=1e-8)
     finite = np.isfinite(one.values)
     assert np.array_equal(finite, np.isfinite(two.values))
+    if scheme == "paper":
+        # no two chunks of a phase are heading neighbours: the same updates in the same order
+        assert np.array_equal(one.values, two.values)
     np.testing.assert_allclose(one.values[finite], two.values[finite], atol=1e-5)
+
+
+@pytest.mark.parametrize("scenario_name", ["free", "parallel_parking"])
+def test_paper_scheme_values_do_not_depend_on_the_sweep_order(car, scenario_name, monkeypatch):
+    """Every Gauss-Seidel order of the paper's monotone scheme, started from its large number,
+    converges to the greatest solution below it. Checked against plain orders: all headings in
+    one chunk, lines along x, the four (x, y) directions in turn, no line swept back."""
+    import planners.solver as solver_module
+    from hjenv.scenarios import get_scenario
+
+    scenario = get_scenario(scenario_name)
+    grid, workspace = scenario.grid((61, 61, 48)), scenario.workspace()
+    goal = scenario.goals[0]
+    ours = solve(car, grid, goal=goal, workspace=workspace, scheme="paper", quiet=True, tol=1e-9)
+
+    def plain_pass(grid, n, threads):
+        outer, inner = ((-1, -1), (1, -1), (1, 1), (-1, 1))[n % 4]
+        sk = 1 if (n // 4) % 2 == 0 else -1
+        return sk, [np.array([[0, grid.shape[2], n % 2, outer, inner]], dtype=np.int64)]
+
+    monkeypatch.setattr(solver_module, "paper_pass", plain_pass)
+    plain = solve(car, grid, goal=goal, workspace=workspace, scheme="paper", quiet=True, tol=1e-9, max_iterations=5000)
+    assert plain.info.converged
+    finite = np.isfinite(ours.values)
+    assert np.array_equal(finite, np.isfinite(plain.values))
+    np.testing.assert_allclose(ours.values[finite], plain.values[finite], atol=1e-6)
 
 
 def test_thin_stencil_resweeps_agree_and_leave_fewer_large_values(car, monkeypatch):
