@@ -3,14 +3,19 @@ Reeds-Shepp time. Prints the machine and one table; run ``python benchmarks/benc
 
 Options: ``--quick`` (small grids), ``--paper-size N`` (the paper scheme on N^3, default 200),
 ``--repeat R`` (solve each grid R times, default 3: the seconds column gives the least and the
-median, since a shared machine's speed varies from run to run).
+median, since a shared machine's speed varies from run to run), ``--against DIR`` (also time
+the paper scheme on N^3 with the checkout in DIR, e.g. ``git worktree add DIR <commit>``,
+alternating with this one in fresh processes, and print the ratio).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
+import subprocess
+import sys
 import time
 
 import numba
@@ -58,11 +63,40 @@ def row(name, shape, vf, seconds, rel):
           f"{ns:>9.1f} {100 * rel[0]:>+9.2f}% {100 * rel[1]:>+9.2f}%")
 
 
+SIDE_BY_SIDE = """
+import json, sys
+sys.path.insert(0, sys.argv[1])
+from planners import Car, Grid, solve
+n = int(sys.argv[2])
+solve(Car(), Grid((21, 21, 8)), scheme="paper", quiet=True)  # compile outside the timing
+info = solve(Car(), Grid((n, n, n)), goal=(0.5, 0.5, 0.0), scheme="paper", quiet=True).info
+print(json.dumps([info.iterations, info.seconds]))
+"""
+
+
+def side_by_side(other, n, repeat):
+    """The paper scheme on n^3 with the checkouts ``other`` and this one, alternately."""
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    seconds = {other: [], here: []}
+    for _ in range(repeat):
+        for root in seconds:
+            out = subprocess.run([sys.executable, "-c", SIDE_BY_SIDE, root, str(n)], cwd=os.path.dirname(root),
+                                 capture_output=True, text=True, check=True)
+            passes, s = json.loads(out.stdout.strip().splitlines()[-1])
+            seconds[root].append(s)
+            print(f"  {root}: {passes} passes, {s:.2f} s", flush=True)
+    (a, ta), (b, tb) = seconds.items()
+    print(f"paper {n}^3: {a} least {min(ta):.2f} s, median {np.median(ta):.2f} s; {b} least {min(tb):.2f} s, "
+          f"median {np.median(tb):.2f} s; ratio of the least {min(ta) / min(tb):.2f}, of the medians "
+          f"{np.median(ta) / np.median(tb):.2f}")
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__)
     p.add_argument("--quick", action="store_true")
     p.add_argument("--paper-size", type=int, default=200)
     p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--against", help="another checkout of this project to time the paper scheme against")
     args = p.parse_args(argv)
     print(f"machine: {platform.node()} {platform.machine()} {platform.processor() or ''} "
           f"cores={os.cpu_count()} numba_threads={numba.get_num_threads()} python={platform.python_version()}")
@@ -81,6 +115,8 @@ def main(argv=None):
     for shape in paper:
         vf, seconds = timed_solve(args.repeat, car, Grid(shape), goal=GOAL, scheme="paper")
         row("paper", shape, vf, seconds, errors(vf, car, starts))
+    if args.against:
+        side_by_side(os.path.abspath(args.against), args.paper_size, args.repeat)
     try:
         import hj_reachability  # noqa: F401
 
