@@ -31,7 +31,7 @@ TWO_PI = 2.0 * math.pi
 
 
 @njit(parallel=True, cache=True, fastmath=True)  # every value is finite (BIG, not inf)
-def paper_sweep(u, fixed, active, h, planar, wt, turn, sk, chunks, wake):
+def paper_sweep(u, fixed, active, awake, chunk_of, h, planar, wt, turn, sk, chunks, wake):
     """The paper's upwind update (with |A|/dx, |B|/dy), one pass over ``chunks``: rows
     ``(k0, k1, axis, outer, inner)``, each the heading slices ``k0 <= k < k1`` (modulo the number
     of headings) and its sweep order (see :func:`_paper_chunk`), one thread each; no two may be
@@ -45,20 +45,22 @@ def paper_sweep(u, fixed, active, h, planar, wt, turn, sk, chunks, wake):
     ``0 * BIG = 0``; an update with ``BIG`` in its stencil is above ``REACHABLE`` and is not taken.
 
     ``active`` marks nodes a neighbour of which changed by more than ``wake`` since their last
-    update (locking, after Bak, McLaughlin & Renzi 2010). The update is a weighted mean of the
+    update (locking, after Bak, McLaughlin & Renzi 2010); ``awake[chunk, i, j]`` whether column
+    ``(i, j)`` of a chunk may have one, ``chunk_of[k]`` the chunk of heading ``k``. The update is a weighted mean of the
     six axis neighbours plus a constant, so a node left asleep is off by at most ``wake`` per
     skipped change; with ``wake = 0`` no value changes at all.
     """
     n = chunks.shape[0]
     res = np.zeros(n)
     for r in prange(n):
-        k0, k1, axis, outer, inner = chunks[r, 0], chunks[r, 1], chunks[r, 2], chunks[r, 3], chunks[r, 4]
-        res[r] = _paper_chunk(u, fixed, active, h, planar, wt, turn, sk, k0, k1, axis, outer, inner, wake)
+        k0, k1, axis, outer, inner, chunk = chunks[r, 0], chunks[r, 1], chunks[r, 2], chunks[r, 3], chunks[r, 4], chunks[r, 5]
+        res[r] = _paper_chunk(u, fixed, active, awake, chunk_of, h, planar, wt, turn, sk, k0, k1, axis, outer, inner,
+                              chunk, wake)
     return res.max()
 
 
 @njit(cache=True, fastmath=True)
-def _paper_chunk(u, fixed, active, h, planar, wt, turn, sk, k0, k1, axis, outer, inner, wake):
+def _paper_chunk(u, fixed, active, awake, chunk_of, h, planar, wt, turn, sk, k0, k1, axis, outer, inner, chunk, wake):
     """:func:`paper_sweep` on the heading slices ``k0 <= k < k1`` (one thread).
 
     Lines of ``(x, y)`` columns along axis ``1 - axis`` are taken in the ``outer`` direction
@@ -119,12 +121,7 @@ def _paper_chunk(u, fixed, active, h, planar, wt, turn, sk, k0, k1, axis, outer,
             q = lo + step if forward else hi - step
             i = o if axis == 0 else q
             j = q if axis == 0 else o
-            awake = False
-            for kk in range(m):
-                if active[i, j, kidx[kk]]:
-                    awake = True
-                    break
-            if not awake:
+            if not awake[chunk, i, j]:
                 continue
             for kk in range(m):
                 k = kidx[kk]
@@ -189,21 +186,34 @@ def _paper_chunk(u, fixed, active, h, planar, wt, turn, sk, k0, k1, axis, outer,
                                     act[kk + 1] = True
                                 changed = True
                 direction = -direction
+            still = False
+            any_woke = False
             for kk in range(m):
                 k = kidx[kk]
                 new = col[kk + 1]
                 u[i, j, k] = new
-                active[i, j, k] = act[kk] and not fix[kk]
+                left_awake = act[kk] and not fix[kk]
+                active[i, j, k] = left_awake
+                still |= left_awake
                 r = max(r, start[kk] - new)
                 if woke[kk]:
+                    any_woke = True
                     active[i - 1, j, k] = True
                     active[i + 1, j, k] = True
                     active[i, j - 1, k] = True
                     active[i, j + 1, k] = True
+            awake[chunk, i, j] = still
+            if any_woke:
+                awake[chunk, i - 1, j] = True
+                awake[chunk, i + 1, j] = True
+                awake[chunk, i, j - 1] = True
+                awake[chunk, i, j + 1] = True
             if woke[0]:
                 active[i, j, below] = True
+                awake[chunk_of[below], i, j] = True
             if woke[m - 1]:
                 active[i, j, above] = True
+                awake[chunk_of[above], i, j] = True
     return r
 
 

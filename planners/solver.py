@@ -72,7 +72,9 @@ def sweep_orders(grid: Grid, n: int, aligned: bool = True) -> tuple[np.ndarray, 
 
 def paper_pass(grid: Grid, n: int, threads: int) -> tuple[int, list[np.ndarray]]:
     """The heading direction of pass ``n`` of the paper scheme and its phases: arrays of chunks
-    ``(k0, k1, axis, outer, inner)`` (see :func:`kernels.paper_sweep`), run one after another.
+    ``(k0, k1, axis, outer, inner, chunk)`` (see :func:`kernels.paper_sweep`), run one after
+    another. The chunks, numbered ``chunk``, are the same in every pass; only the directions
+    change.
 
     The headings within 45 degrees of the x axis (0 and pi) are swept in lines along y taken
     along x, those within 45 degrees of the y axis in lines along x taken along y: a car with
@@ -88,6 +90,7 @@ def paper_pass(grid: Grid, n: int, threads: int) -> tuple[int, list[np.ndarray]]
     sk = 1 if (n // 2) % 2 == 0 else -1
     per = max(1, -(-threads // 2))  # chunks per quarter of the headings, run in two phases if more than one
     phases = []
+    chunk = 0
     for axis, centres in ((0, (0, 4)), (1, (2, 6))):  # in eighths of a turn
         split = [[] for _ in range(min(per, 2))]
         for centre in centres:
@@ -96,7 +99,8 @@ def paper_pass(grid: Grid, n: int, threads: int) -> tuple[int, list[np.ndarray]]
             for p in range(per):
                 k0, k1 = a + p * (b - a) // per, a + (p + 1) * (b - a) // per
                 if k1 > k0:
-                    split[p % 2].append([k0, k1, axis, outer, sk])
+                    split[p % 2].append([k0, k1, axis, outer, sk, chunk])
+                    chunk += 1
         phases += [np.array(chunks, dtype=np.int64) for chunks in split if chunks]
     return sk, phases
 
@@ -379,16 +383,24 @@ def solve(
         tau = 0.0
         active = ~fixed_array  # fixed nodes are never updated: asleep until a neighbour wakes them
         wake = 0.1 * tol
+        nx, ny, nt = grid.shape
+        chunks_of_pass = np.concatenate(paper_pass(grid, 0, threads)[1])
+        chunk_of = np.empty(nt, dtype=np.int64)
+        for k0, k1, *_, chunk in chunks_of_pass:
+            chunk_of[np.arange(k0, k1) % nt] = chunk
+        awake = np.ones((len(chunks_of_pass), nx, ny), dtype=np.bool_)  # columns of a chunk with a node awake
 
         def sweep(n):
             sk, phases = paper_pass(grid, n, threads)
-            r = max(kernels.paper_sweep(u_array, fixed_array, active, *tables, sk, chunks, wake) for chunks in phases)
+            state = (u_array, fixed_array, active, awake, chunk_of, *tables, sk)
+            r = max(kernels.paper_sweep(*state, chunks, wake) for chunks in phases)
             updates[0] += free_nodes
             if r < tol:
                 # Confirm on every node: a node left asleep (below ``wake``) must not end the
                 # solve early.
                 np.logical_not(fixed_array, out=active)
-                r = max(kernels.paper_sweep(u_array, fixed_array, active, *tables, sk, chunks, wake) for chunks in phases)
+                awake[:] = True
+                r = max(kernels.paper_sweep(*state, chunks, wake) for chunks in phases)
                 updates[0] += free_nodes
             return r
 

@@ -245,7 +245,7 @@ def test_paper_scheme_values_do_not_depend_on_the_sweep_order(car, scenario_name
     def plain_pass(grid, n, threads):
         outer, inner = ((-1, -1), (1, -1), (1, 1), (-1, 1))[n % 4]
         sk = 1 if (n // 4) % 2 == 0 else -1
-        return sk, [np.array([[0, grid.shape[2], n % 2, outer, inner]], dtype=np.int64)]
+        return sk, [np.array([[0, grid.shape[2], n % 2, outer, inner, 0]], dtype=np.int64)]
 
     monkeypatch.setattr(solver_module, "paper_pass", plain_pass)
     plain = solve(car, grid, goal=goal, workspace=workspace, scheme="paper", quiet=True, tol=1e-9, max_iterations=5000)
