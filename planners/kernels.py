@@ -33,10 +33,10 @@ TWO_PI = 2.0 * math.pi
 @njit(parallel=True, cache=True, fastmath=True)  # every value is finite (BIG, not inf)
 def paper_sweep(u, fixed, active, awake, chunk_of, h, planar, wt, turn, sk, chunks, wake):
     """The paper's upwind update (with |A|/dx, |B|/dy), one pass over ``chunks``: rows
-    ``(k0, k1, axis, outer, inner)``, each the heading slices ``k0 <= k < k1`` (modulo the number
-    of headings) and its sweep order (see :func:`_paper_chunk`), one thread each; no two may be
-    heading neighbours. The outermost ``(x, y)`` nodes must be fixed: they are never visited.
-    Returns the sup-norm change.
+    ``(k0, k1, axis, outer, inner, chunk)``, each the heading slices ``k0 <= k < k1`` (modulo the
+    number of headings), its sweep order (see :func:`_paper_chunk`) and its number, one thread
+    each; no two may be heading neighbours. The outermost ``(x, y)`` nodes must be fixed: they are
+    never visited. Returns the sup-norm change.
 
     Laid out ``(x, y, theta)``. The update of control ``c`` in slice ``k`` is
     ``h + sum_q planar[k, q, c] u[q] + wt[k, c] u[theta neighbour]`` over ``q = x-, x+, y-, y+``:
@@ -45,10 +45,11 @@ def paper_sweep(u, fixed, active, awake, chunk_of, h, planar, wt, turn, sk, chun
     ``0 * BIG = 0``; an update with ``BIG`` in its stencil is above ``REACHABLE`` and is not taken.
 
     ``active`` marks nodes a neighbour of which changed by more than ``wake`` since their last
-    update (locking, after Bak, McLaughlin & Renzi 2010); ``awake[chunk, i, j]`` whether column
-    ``(i, j)`` of a chunk may have one, ``chunk_of[k]`` the chunk of heading ``k``. The update is a weighted mean of the
+    update (locking, after Bak, McLaughlin & Renzi 2010). The update is a weighted mean of the
     six axis neighbours plus a constant, so a node left asleep is off by at most ``wake`` per
-    skipped change; with ``wake = 0`` no value changes at all.
+    skipped change; with ``wake = 0`` no value changes at all. ``awake[chunk, i, j]`` says
+    whether column ``(i, j)`` of a chunk may have a node active; ``chunk_of[k]`` is the chunk of
+    heading ``k``.
     """
     n = chunks.shape[0]
     res = np.zeros(n)
@@ -173,10 +174,10 @@ def _paper_chunk(u, fixed, active, awake, chunk_of, h, planar, wt, turn, sk, k0,
                     for c in behind:
                         best = min(best, base[c, kk] + wl[c, kk] * previous)
                     previous = old
-                    if best < old and best < REACHABLE:
+                    if best < old:  # then below the large number, so a time or a mixture with it
                         col[kk + 1] = best
                         previous = best
-                        diff = old - best  # no admissible node is ever above LARGE < REACHABLE
+                        diff = old - best
                         if diff > wake:
                             woke[kk] = True
                             if not ((kk == 0 or act[kk - 1]) and (kk == m - 1 or act[kk + 1])):

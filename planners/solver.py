@@ -71,38 +71,33 @@ def sweep_orders(grid: Grid, n: int, aligned: bool = True) -> tuple[np.ndarray, 
 
 
 def paper_pass(grid: Grid, n: int, threads: int) -> tuple[int, list[np.ndarray]]:
-    """The heading direction of pass ``n`` of the paper scheme and its phases: arrays of chunks
-    ``(k0, k1, axis, outer, inner, chunk)`` (see :func:`kernels.paper_sweep`), run one after
-    another. The chunks, numbered ``chunk``, are the same in every pass; only the directions
-    change.
+    """The heading direction of pass ``n`` of the paper scheme and its two phases: arrays of
+    chunks ``(k0, k1, axis, outer, inner, chunk)`` (see :func:`kernels.paper_sweep`), run one
+    after the other. The chunks, numbered ``chunk``, are the same in every pass; only the
+    directions change.
 
     The headings within 45 degrees of the x axis (0 and pi) are swept in lines along y taken
     along x, those within 45 degrees of the y axis in lines along x taken along y: a car with
     such a heading moves along that axis, one way forwards and the other in reverse. Even
     passes take the lines in the order that serves motion towards +x and +y, odd passes the
-    other; the line and heading directions turn every second pass. No two chunks of a phase
-    are heading neighbours, so the threads never touch each other's nodes and the result is
-    the same for any number of threads. Any order is a Gauss-Seidel pass of the same monotone
-    scheme, and every order converges to the same values: the greatest solution below the start.
+    other; the line and heading directions turn every second pass. Each quarter is cut into
+    ``ceil(threads / 2)`` chunks, and the chunks take turns around the circle of headings
+    between the two phases: no two chunks of a phase are heading neighbours, so the threads never
+    touch each other's nodes, and 1 and 2 threads give the same numbers. Any order is a
+    Gauss-Seidel pass of the same monotone scheme, and every order converges to the same values:
+    the greatest solution below the start.
     """
     nt = grid.shape[2]
     outer = -1 if n % 2 == 0 else 1
     sk = 1 if (n // 2) % 2 == 0 else -1
-    per = max(1, -(-threads // 2))  # chunks per quarter of the headings, run in two phases if more than one
-    phases = []
-    chunk = 0
-    for axis, centres in ((0, (0, 4)), (1, (2, 6))):  # in eighths of a turn
-        split = [[] for _ in range(min(per, 2))]
-        for centre in centres:
-            a = int(np.floor((centre - 1) * nt / 8 + 0.5))
-            b = int(np.floor((centre + 1) * nt / 8 + 0.5))
-            for p in range(per):
-                k0, k1 = a + p * (b - a) // per, a + (p + 1) * (b - a) // per
-                if k1 > k0:
-                    split[p % 2].append([k0, k1, axis, outer, sk, chunk])
-                    chunk += 1
-        phases += [np.array(chunks, dtype=np.int64) for chunks in split if chunks]
-    return sk, phases
+    per = max(1, min(-(-threads // 2), nt // 4))
+    chunks = []  # in order around the circle of headings
+    for centre in (0, 2, 4, 6):  # eighths of a turn: the x, y, -x and -y axes
+        a = int(np.floor((centre - 1) * nt / 8 + 0.5))
+        b = int(np.floor((centre + 1) * nt / 8 + 0.5))
+        for p in range(per):
+            chunks.append([a + p * (b - a) // per, a + (p + 1) * (b - a) // per, (centre // 2) % 2, outer, sk, len(chunks)])
+    return sk, [np.array(chunks[0::2], dtype=np.int64), np.array(chunks[1::2], dtype=np.int64)]
 
 
 @dataclass(frozen=True)

@@ -255,6 +255,38 @@ def test_paper_scheme_values_do_not_depend_on_the_sweep_order(car, scenario_name
     np.testing.assert_allclose(ours.values[finite], plain.values[finite], atol=1e-6)
 
 
+@pytest.mark.parametrize("nt", [4, 7, 36, 200])
+@pytest.mark.parametrize("threads", [1, 2, 3, 4, 16])
+def test_paper_pass_chunks_cover_the_headings_and_no_two_of_a_phase_touch(nt, threads):
+    from planners.solver import paper_pass
+
+    grid = Grid((11, 11, nt))
+    for n in range(4):
+        sk, phases = paper_pass(grid, n, threads)
+        chunks = np.concatenate(phases)
+        headings = np.concatenate([np.arange(k0, k1) % nt for k0, k1, *_ in chunks])
+        assert np.array_equal(np.sort(headings), np.arange(nt))
+        assert np.array_equal(np.sort(chunks[:, 5]), np.arange(len(chunks)))
+        for phase in phases:
+            ends = {(k1 % nt, k0 % nt) for k0, k1, *_ in phase}
+            # no chunk of a phase starts where another ends
+            assert not any(end == start for end, _ in ends for _, start in ends), (nt, threads, phase)
+
+
+def test_paper_scheme_chunks_for_more_threads_give_the_same_values(car, monkeypatch):
+    import planners.solver as solver_module
+
+    grid = Grid((51, 51, 36))
+    two = solve(car, grid, goal=GOAL, scheme="paper", quiet=True, tol=1e-9)
+    chunked = solver_module.paper_pass
+    monkeypatch.setattr(solver_module, "paper_pass", lambda grid, n, threads: chunked(grid, n, 8))
+    eight = solve(car, grid, goal=GOAL, scheme="paper", quiet=True, tol=1e-9)
+    assert len(np.concatenate(solver_module.paper_pass(grid, 0, 2)[1])) == 16
+    finite = np.isfinite(two.values)
+    assert np.array_equal(finite, np.isfinite(eight.values))
+    np.testing.assert_allclose(two.values[finite], eight.values[finite], atol=1e-6)
+
+
 def test_thin_stencil_resweeps_agree_and_leave_fewer_large_values(car, monkeypatch):
     """Re-sweeping the wall nodes that interpolate over their admissible corners is another
     Gauss-Seidel order of the same scheme: the same values almost everywhere, in fewer passes.
