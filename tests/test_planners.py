@@ -232,8 +232,10 @@ def test_result_does_not_depend_on_thread_count(car, scheme):
 @pytest.mark.parametrize("scenario_name", ["free", "parallel_parking"])
 def test_paper_scheme_values_do_not_depend_on_the_sweep_order(car, scenario_name, monkeypatch):
     """Every Gauss-Seidel order of the paper's monotone scheme, started from its large number,
-    converges to the greatest solution below it. Checked against plain orders: all headings in
-    one chunk, lines along x, the four (x, y) directions in turn, no line swept back."""
+    converges to the greatest solution below it. Checked against a plain order: all headings in
+    one chunk (one thread), lines along y and along x in turn, the four (x, y) directions in turn.
+    With the old switch to strict passes (what was still above 1000 became +inf mid-solve) the
+    two orders disagree here."""
     import planners.solver as solver_module
     from hjenv.scenarios import get_scenario
 
