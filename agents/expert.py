@@ -7,7 +7,7 @@ import math
 import gymnasium as gym
 import numpy as np
 
-from planners import free_space_states, free_space_time
+from planners import free_space_path, free_space_time
 
 from hjenv.car_env import HJCarEnv
 
@@ -88,14 +88,14 @@ class HJExpert:
                 action = self._exact_step(vf, pose, target)
                 if action is not None:
                     return action
-        return vf.safe_control(pose, self.env.dt, previous, self.hysteresis, substeps=self.env.substeps)
+        return vf.safe_control(pose, self.env.dt, previous, self.hysteresis)
 
     def _exact_step(self, vf, pose: np.ndarray, target: np.ndarray) -> np.ndarray | None:
         """The candidate control that ends the step inside the goal set, or else leaves the least
         exact free-space time to ``target``, among those whose step and onward manoeuvre are
         collision-free; ``None`` if no candidate is."""
         c = self._candidates
-        clear, after = vf.step_clear(pose, c, self.env.dt, self.env.substeps)
+        clear, after = vf.step_clear(pose, c, self.env.dt)
         inside = clear & vf.goal.contains(after[:, 0], after[:, 1], after[:, 2])
         if inside.any():
             return c[np.argmax(inside)]
@@ -103,8 +103,7 @@ class HJExpert:
         for n in np.argsort(left)[:5]:
             if not np.isfinite(left[n]):
                 break
-            onward = free_space_states(vf.car, after[n], target, dt=0.005)
-            if not vf.collides(onward):
+            if vf.problem.rows_clear(after[n], free_space_path(vf.car, after[n], target)):
                 return c[n]
         return None
 

@@ -9,15 +9,11 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from planners import Car, Goal, kernels
+from planners import Car, Goal, Problem, geometry, interpolation
 
 from .cache import cached_value_function
 from .physics import CollisionWorld
-from .scenarios import get_scenario
-
-# A footprint point moves at most (1 + W * reach) per unit time; sub-steps keep each move below
-# this, well under the car's width and the thinnest obstacle, so nothing is passed through.
-MAX_SUBSTEP_TRAVEL = 0.01
+from .scenarios import Scenario, get_scenario
 
 
 class HJCarEnv(gym.Env):
@@ -37,9 +33,12 @@ class HJCarEnv(gym.Env):
 
     ## Action Space
 
-    ``Box(-1, 1, (2,), float32)``: ``(v, omega)``, the tangential and (normalised) angular
-    velocity, held for ``dt``. Values outside ``[-1, 1]`` are clipped; non-finite values or a
-    wrong shape raise ``ValueError``.
+    ``Box(float32)`` of ``(v, omega)``, the tangential and (normalised) angular velocity, held
+    for ``dt``: the car's control set (``Car.control_bounds``), ``[-1, 1]^2`` for the paper's box
+    car, ``v = 1`` for the Dubins car. The action is projected onto the control set
+    (``Car.project_control``: clipped, and ``|v| = 1`` for the Reeds-Shepp car), so the env, the
+    solver and the expert drive the same car. Non-numeric or non-finite values or a wrong shape
+    raise ``ValueError``.
 
     ## Observation Space
 
@@ -62,14 +61,19 @@ class HJCarEnv(gym.Env):
     ## Starting State
 
     A random admissible pose at least ``min_start_time`` (optimal time-to-go) from the goal,
-    drawn with ``self.np_random``; or ``reset(options={"start": (x, y, theta)})``. With several
-    goals in the scenario one is drawn too, or chosen by ``options={"goal_index": i}``.
+    drawn with ``self.np_random``; or ``reset(options={"start": (x, y, theta)})``, which must be
+    inside the walls, admissible and able to reach the goal (finite time-to-go), else
+    ``ValueError``. With several goals in the scenario one is drawn too, or chosen by
+    ``options={"goal_index": i}``.
 
     ## Episode End
 
     Terminates on success (centre within ``position_tol`` of the goal's and heading within
-    ``heading_tol``, the same target set the solver used) or on a collision (the car stops at
-    the first sub-step that touches something). Truncated by ``max_episode_steps`` (registered: 400).
+    ``heading_tol``, the same target set the solver used) or on a collision: the motion of each
+    step is checked exactly (``Problem.first_contact``: the footprint against walls in closed
+    form, against obstacles by conservative advancement, so no obstacle is passed through however
+    thin), and the car stops where it first comes within ``planners.CONTACT`` (1 micrometre) of
+    something. Truncated by ``max_episode_steps`` (registered: 400).
 
     ## Arguments
 
@@ -77,13 +81,16 @@ class HJCarEnv(gym.Env):
     dt=0.02, position_tol=0.02, heading_tol=0.1, reward_mode="time", collision_penalty=10.0,
     n_rays=0, ray_length=0.5, margin=0.0, min_start_time=0.25, render_mode=None, render_field=False)``
 
-    * ``scenario``: ``"free"``, ``"obstacles"``, ``"parallel_parking"``, ``"narrow_spot"``.
-    * ``goal_index``: fix one of the scenario's goals (default: all of them, drawn each reset).
+    * ``scenario``: ``"free"``, ``"obstacles"``, ``"parallel_parking"``, ``"narrow_spot"``, or a
+      :class:`hjenv.Scenario`.
+    * ``goal_index``: fix one of the scenario's goals, ``0 <= goal_index < len(goals)`` (default:
+      all of them, drawn each reset).
     * ``car``: ``Car`` parameters as a dict (``W``, ``d``, ``R``, ``footprint``, ``controls``).
     * ``grid_shape``: the solver's grid (default: the scenario's).
     * ``dt``: control period. 0.02 moves the car at most 0.02 per step, half the goal region's
       diameter, so a good policy can stop inside it.
-    * ``margin``: safety margin for the solver's admissibility (collisions use the true shapes).
+    * ``margin``: safety margin: obstacles grow and walls move in by this much, for the solver,
+      the collisions and the expert alike.
     * ``min_start_time``: random starts lie at least this optimal time from the goal (0.25 s is
       12.5 steps). An episode of n steps can only take whole steps, so its achieved / optimal
       time is quantised by up to 1/n: a start 7 steps away that needs 8 scores 1.14 whatever
@@ -115,14 +122,25 @@ class HJCarEnv(gym.Env):
     ):
         if reward_mode not in ("time", "shaped"):
             raise ValueError(f"reward_mode must be 'time' or 'shaped', got {reward_mode!r}")
-        if not (np.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a positive number, got {dt!r}")
-        if not (np.isfinite(min_start_time) and min_start_time >= 0):
-            raise ValueError(f"min_start_time must be a number >= 0, got {min_start_time!r}")
+        for name, value, low in (("dt", dt, 0.0), ("position_tol", position_tol, None), ("heading_tol", heading_tol, None),
+                                 ("collision_penalty", collision_penalty, None), ("ray_length", ray_length, 0.0),
+                                 ("min_start_time", min_start_time, None)):
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not np.isfinite(value) \
+                    or value < 0 or (low is not None and value <= low):
+                raise ValueError(f"{name} must be a finite number {'>' if low is not None else '>='} 0, got {value!r}")
+        if isinstance(n_rays, bool) or not isinstance(n_rays, (int, np.integer)) or n_rays < 0:
+            raise ValueError(f"n_rays must be an integer >= 0, got {n_rays!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
-        self.scenario = get_scenario(scenario)
-        self.car = Car(**(car or {}))
+        if isinstance(scenario, Scenario):
+            self.scenario = scenario
+        elif isinstance(scenario, str):
+            self.scenario = get_scenario(scenario)
+        else:
+            raise TypeError(f"scenario must be a scenario name or a Scenario, got {type(scenario).__name__}")
+        if car is not None and not isinstance(car, (dict, Car)):
+            raise TypeError(f"car must be a dict of Car parameters or a Car, got {type(car).__name__}")
+        self.car = car if isinstance(car, Car) else Car(**(car or {}))
         self.grid = self.scenario.grid(grid_shape)
         self.workspace = self.scenario.workspace(margin)
         self.dt = float(dt)
@@ -134,20 +152,27 @@ class HJCarEnv(gym.Env):
         self.render_mode = render_mode
         self.render_field = bool(render_field)
         self.metadata = {**self.metadata, "render_fps": int(round(1 / self.dt))}
-        goals = self.scenario.goals if goal_index is None else (self.scenario.goals[int(goal_index)],)
+        n_goals = len(self.scenario.goals)
+        if goal_index is None:
+            goals = self.scenario.goals
+        elif isinstance(goal_index, bool) or not isinstance(goal_index, (int, np.integer)) or not 0 <= goal_index < n_goals:
+            raise ValueError(f"goal_index must be an integer in [0, {n_goals}) for scenario {self.scenario.name!r}, got {goal_index!r}")
+        else:
+            goals = (self.scenario.goals[int(goal_index)],)
         self.goals = [Goal(*g, position_tol=position_tol, heading_tol=heading_tol) for g in goals]
+        # one problem per goal: the solver, the collisions, the goal test and the expert use it
+        self.problems = [Problem(self.car, self.workspace, g) for g in self.goals]
         self._value_functions: dict[int, Any] = {}
-        speed = 1.0 + self.car.W * self.car.reach
-        self.substeps = max(1, math.ceil(speed * self.dt / MAX_SUBSTEP_TRAVEL))
 
         x0, x1, y0, y1 = self.workspace.bounds
         diag = math.hypot(x1 - x0, y1 - y0)
         low = [x0, y0, -1, -1, -diag, -diag, -1, -1] + [0.0] * self.n_rays
         high = [x1, y1, 1, 1, diag, diag, 1, 1] + [self.ray_length] * self.n_rays
         self.observation_space = spaces.Box(np.array(low, np.float32), np.array(high, np.float32), dtype=np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        lo, hi = self.car.control_bounds
+        self.action_space = spaces.Box(lo.astype(np.float32), hi.astype(np.float32), dtype=np.float32)
         self._world: CollisionWorld | None = None
-        self._state = np.zeros(3)
+        self._state: np.ndarray | None = None
         self._goal_id = 0
         self._trail: list[tuple[float, float]] = []
         self._renderer = None
@@ -157,40 +182,44 @@ class HJCarEnv(gym.Env):
         """The solver's value function for goal ``goal_id`` (the current one by default)."""
         goal_id = self._goal_id if goal_id is None else goal_id
         if goal_id not in self._value_functions:
-            self._value_functions[goal_id] = cached_value_function(self.car, self.grid, self.goals[goal_id], self.workspace)
+            p = self.problems[goal_id]
+            self._value_functions[goal_id] = cached_value_function(p.car, self.grid, p.goal, p.workspace)
         return self._value_functions[goal_id]
 
     @property
     def goal(self) -> Goal:
         return self.goals[self._goal_id]
 
+    @property
+    def problem(self) -> Problem:
+        """The current goal's problem: car, workspace, goal set and collision rule."""
+        return self.problems[self._goal_id]
+
     def time_to_go(self, x: float, y: float, theta: float) -> float:
         """The solver's optimal time from a pose to the current goal (``inf`` if unreachable)."""
         vf = self.value_function()
         dx, dy, dt = vf.grid.spacing
-        u = kernels.interpolate_point(vf._u, vf.grid.xlim[0], vf.grid.ylim[0], dx, dy, dt, x, y, theta)
-        return math.inf if u >= kernels.REACHABLE else u
+        u = interpolation.interpolate_point(vf.theta_major, vf.grid.xlim[0], vf.grid.ylim[0], dx, dy, dt, x, y, theta)
+        return math.inf if u >= interpolation.REACHABLE else u
 
     # -- gym API ------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
-        options = options or {}
+        options = dict(options or {})
+        unknown = set(options) - {"start", "goal_index"}
+        if unknown:
+            raise ValueError(f"reset options are 'start' and 'goal_index', got {sorted(unknown)}")
         if "goal_index" in options:
-            gi = int(options["goal_index"])
-            if not 0 <= gi < len(self.goals):
-                raise ValueError(f"goal_index must be in [0, {len(self.goals)}), got {gi}")
-            self._goal_id = gi
+            gi = options["goal_index"]
+            if isinstance(gi, bool) or not isinstance(gi, (int, np.integer)) or not 0 <= gi < len(self.goals):
+                raise ValueError(f"options['goal_index'] must be an integer in [0, {len(self.goals)}), got {gi!r}")
+            self._goal_id = int(gi)
         else:
             self._goal_id = int(self.np_random.integers(len(self.goals)))
         # pymunk keeps contact state between queries: a fresh space makes episodes reproducible
-        self._world = CollisionWorld(self.car, self.scenario.workspace())
+        self._world = CollisionWorld(self.car, self.workspace)
         if "start" in options:
-            start = np.asarray(options["start"], dtype=float).reshape(-1)
-            if start.shape != (3,) or not np.isfinite(start).all():
-                raise ValueError(f"options['start'] must be a finite pose (x, y, theta), got {options['start']!r}")
-            if self._world.collides(*start):
-                raise ValueError(f"options['start'] {tuple(start)} is inadmissible: the car there touches an obstacle or wall")
-            self._state = start
+            self._state = self._checked_start(options["start"])
         else:
             self._state = self._random_start()
         self._optimal_time = self.time_to_go(*self._state)
@@ -200,45 +229,59 @@ class HJCarEnv(gym.Env):
             self.render()
         return self._observation(), self._info(False, False)
 
+    def _checked_start(self, start) -> np.ndarray:
+        try:
+            s = np.asarray(start, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            s = np.zeros(0)
+        if s.shape != (3,) or not np.isfinite(s).all():
+            raise ValueError(f"options['start'] must be a finite pose (x, y, theta), got {start!r}")
+        x0, x1, y0, y1 = self.workspace.bounds
+        if not (x0 < s[0] < x1 and y0 < s[1] < y1):
+            raise ValueError(f"options['start'] {tuple(s)} lies outside the walls x in ({x0}, {x1}), y in ({y0}, {y1})")
+        if self.problem.collides(*s):
+            raise ValueError(f"options['start'] {tuple(s)} is inadmissible: the car there touches an obstacle or wall")
+        if not math.isfinite(self.time_to_go(*s)):
+            raise ValueError(f"options['start'] {tuple(s)} cannot reach the goal: its time-to-go is inf on the solver's grid")
+        s[2] = (s[2] + math.pi) % (2 * math.pi) - math.pi
+        return s
+
     def _random_start(self) -> np.ndarray:
         x0, x1, y0, y1 = self.workspace.bounds
         for _ in range(10000):
             s = np.array([self.np_random.uniform(x0, x1), self.np_random.uniform(y0, y1), self.np_random.uniform(-math.pi, math.pi)])
             u = self.time_to_go(*s)
-            if np.isfinite(u) and u >= self.min_start_time and not self.goal.contains(*s) and not self._world.collides(*s):
+            if np.isfinite(u) and u >= self.min_start_time and not self.goal.contains(*s) and not self.problem.collides(*s):
                 return s
         raise RuntimeError(
             f"found no admissible start with finite time-to-go of at least min_start_time={self.min_start_time} "
             "in 10000 draws"
         )
 
-    def step(self, action):
-        a = np.asarray(action, dtype=np.float64)
+    def _action(self, action) -> tuple[float, float]:
+        a = np.asarray(action)
+        if a.dtype.kind not in "fiu":
+            raise ValueError(f"action must be real numbers (v, omega), got {action!r} of dtype {a.dtype}")
         if a.shape != (2,):
             raise ValueError(f"action must have shape (2,) = (v, omega), got shape {a.shape}")
         if not np.isfinite(a).all():
             raise ValueError(f"action must be finite, got {action!r}")
-        v = min(max(a[0], -1.0), 1.0)
-        w = min(max(a[1], -1.0), 1.0)
+        return self.car.project_control(a[0], a[1])
+
+    def step(self, action):
+        if self._state is None:
+            raise RuntimeError("call reset() before step()")
+        v, w = self._action(action)
         x, y, th = self._state
-        collision = False
-        # Every footprint point stays within radius + travel of the start centre during the
-        # step; with that much clearance the step is collision-free and needs no sub-steps.
-        reach = self._world.radius + (abs(v) + abs(w) * self.car.W * self.car.d) * self.dt
-        if self._world.clearance(x, y, 2 * reach) > reach:
-            x, y, th = kernels.flow_pose(x, y, th, v, w, self.dt, self.car.W, self.car.d)
-        else:
-            h = self.dt / self.substeps
-            for _ in range(self.substeps):
-                nx, ny, nth = kernels.flow_pose(x, y, th, v, w, h, self.car.W, self.car.d)
-                if self._world.collides(nx, ny, nth):
-                    collision = True
-                    break
-                x, y, th = nx, ny, nth
+        g = self.problem.geometry
+        contact = geometry.first_contact(x, y, th, v, w, self.dt, *g.motion_args)
+        collision = contact < math.inf
+        # the car stops where it first touches something
+        x, y, th = geometry.flow_pose(x, y, th, v, w, contact if collision else self.dt, self.car.W, self.car.d)
         th = (th + math.pi) % (2 * math.pi) - math.pi
         self._state = np.array([x, y, th])
         self._trail.append((x, y))
-        success = bool(self.goal.contains(x, y, th)) and not collision
+        success = self._success() and not collision
         u_prev, self._u = self._u, self.time_to_go(x, y, th)
         reward = -self.dt - (self.collision_penalty if collision else 0.0)
         if self.reward_mode == "shaped":
@@ -246,6 +289,10 @@ class HJCarEnv(gym.Env):
         if self.render_mode == "human":
             self.render()
         return self._observation(), float(reward), success or collision, False, self._info(success, collision)
+
+    def _success(self) -> bool:
+        x, y, th = self._state
+        return bool(self.goal.contains(float(x), float(y), float(th)))
 
     def _potential(self, u: float) -> float:
         # unreachable poses get the largest finite value, so the shaping stays finite
@@ -260,7 +307,7 @@ class HJCarEnv(gym.Env):
         if self.n_rays:
             obs += self._ranges()
         # within the bounds by construction: the car never leaves the walls, rays are capped
-        return np.array(obs, dtype=np.float32)
+        return np.clip(np.array(obs, dtype=np.float32), self.observation_space.low, self.observation_space.high)
 
     def _ranges(self) -> list[float]:
         x, y, th = self._state

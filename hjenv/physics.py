@@ -1,4 +1,7 @@
-"""pymunk collision for the car's footprint against walls and obstacles."""
+"""pymunk: the range sensors, and an independent overlap test of the footprint.
+
+The environment's collision rule is the problem's (:class:`planners.Problem`, exact in time);
+this pymunk world casts the range rays and serves as an independent check of that rule."""
 
 from __future__ import annotations
 

@@ -68,8 +68,11 @@ class Car:
     def __post_init__(self) -> None:
         for name in ("W", "d", "R"):
             value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+                raise TypeError(f"Car.{name} must be a real number, got {value!r} ({type(value).__name__})")
             if not np.isfinite(value):
                 raise ValueError(f"Car.{name} must be finite, got {value!r}")
+            object.__setattr__(self, name, float(value))  # Car(W=4) == Car(W=4.0), one cache key
         if self.W <= 0:
             raise ValueError(f"Car.W must be > 0 (the maximum angular velocity), got {self.W!r}")
         if self.d < 0 or self.R < 0:
@@ -78,12 +81,18 @@ class Car:
             raise ValueError(
                 f"Car.controls must be one of {sorted(CONTROL_SETS)}, got {self.controls!r}"
             )
+        if self.footprint is None and (self.d <= 0 or self.R <= 0):
+            raise ValueError(
+                f"the default footprint is a rectangle 2d long and 2R wide and needs d > 0 and R > 0, got "
+                f"d={self.d!r}, R={self.R!r}; pass a footprint for another shape"
+            )
         points = self.footprint
         if points is None:
-            if self.R <= 0 and self.d <= 0:
-                raise ValueError("the default footprint needs d > 0 or R > 0; pass a footprint")
-            points = _rectangle(max(self.d, 1e-9), max(self.R, 1e-9))
-        points = tuple((float(px), float(py)) for px, py in points)
+            points = _rectangle(self.d, self.R)
+        try:
+            points = tuple((float(px), float(py)) for px, py in points)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"Car.footprint must be a sequence of (x, y) points, got {self.footprint!r}") from err
         polygon = shapely.Polygon(points)
         if len(points) < 3 or not polygon.is_valid or polygon.area <= 0:
             raise ValueError(
@@ -97,6 +106,23 @@ class Car:
     def control_set(self) -> np.ndarray:
         """The discrete controls ``(v, omega)``, shape ``(n, 2)``."""
         return CONTROL_SETS[self.controls].copy()
+
+    @property
+    def control_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The least and greatest ``(v, omega)`` of the control set (the env's action box)."""
+        c = CONTROL_SETS[self.controls]
+        return c.min(axis=0), c.max(axis=0)
+
+    def project_control(self, v: float, omega: float) -> tuple[float, float]:
+        """The admissible control nearest ``(v, omega)``: clipped to the box; ``|v| = 1`` for the
+        Reeds-Shepp car (the sign of ``v``, forwards at 0), ``v = 1`` for the Dubins car."""
+        v = min(max(float(v), -1.0), 1.0)
+        omega = min(max(float(omega), -1.0), 1.0)
+        if self.controls == "reeds_shepp":
+            v = 1.0 if v >= 0 else -1.0
+        elif self.controls == "dubins":
+            v = 1.0
+        return v, omega
 
     @property
     def turning_radius(self) -> float:
@@ -181,3 +207,15 @@ class Car:
     def polygons_at(self, x, y, theta) -> np.ndarray:
         """The footprint at each pose as an array of shapely polygons."""
         return shapely.polygons(self.footprint_at(x, y, theta))
+
+
+def running_cost(controls: np.ndarray, energy_weight: float = 0.0, mass: float = 1.0, inertia: float = 1.0) -> np.ndarray:
+    """Cost rate ``lambda + (1 - lambda) E(v, omega)`` with ``E = m v^2 / 2 + I omega^2 / 2``.
+
+    ``energy_weight`` is ``1 - lambda``: 0 gives the time-optimal cost 1.
+    """
+    controls = np.asarray(controls, dtype=float)
+    v, w = controls[..., 0], controls[..., 1]
+    energy = 0.5 * mass * v**2 + 0.5 * inertia * w**2
+    return (1.0 - energy_weight) + energy_weight * energy
+

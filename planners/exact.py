@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import kernels
+from . import reeds_shepp
 from .car import Car
 
 _LETTER_OMEGA = {1: 1.0, 2: 0.0, 3: -1.0}  # left, straight, right
@@ -37,7 +37,7 @@ def free_space_time(car: Car, start, goal) -> np.ndarray:
     x, y, phi = _relative(car, start, goal)
     shape = x.shape
     flat = [np.ascontiguousarray(a, dtype=float).ravel() for a in (x, y, phi)]
-    fn = kernels.dubins_lengths if car.controls == "dubins" else kernels.reeds_shepp_lengths
+    fn = reeds_shepp.dubins_lengths if car.controls == "dubins" else reeds_shepp.reeds_shepp_lengths
     return (fn(*flat) / car.W).reshape(shape)
 
 
@@ -45,11 +45,11 @@ def free_space_path(car: Car, start, goal) -> np.ndarray:
     """The optimal free-space manoeuvre as rows ``(v, omega, duration)``, zero-length rows dropped."""
     x, y, phi = (float(a) for a in _relative(car, start, goal))
     if car.controls == "dubins":
-        _, word, seg = kernels.dubins_path(x, y, phi)
-        letters = kernels.DUBINS_WORDS[word]
+        _, word, seg = reeds_shepp.dubins_path(x, y, phi)
+        letters = reeds_shepp.DUBINS_WORDS[word]
     else:
-        _, word, seg = kernels.reeds_shepp_path(x, y, phi)
-        letters = kernels.RS_WORDS[word]
+        _, word, seg = reeds_shepp.reeds_shepp_path(x, y, phi)
+        letters = reeds_shepp.RS_WORDS[word]
     rows = []
     for letter, length in zip(letters, seg):
         if letter == 0 or abs(length) < 1e-12:

@@ -2,20 +2,23 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 import struct
 import zipfile
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from . import kernels
+from . import interpolation
 from .atomic import atomic_write
-from .car import Car
-from .exact import flow_rows, free_space_path, free_space_states, free_space_time
+from .car import Car, running_cost
+from .exact import flow_rows, free_space_path, free_space_time
 from .goal import Goal
 from .grid import Grid
+from .problem import Problem
+from .solve_info import SolveInfo
 from .workspace import Workspace
 
 FORMAT_VERSION = 1
@@ -60,25 +63,37 @@ class ValueFunction:
     (``np.inf`` at unreachable and inadmissible nodes).
     """
 
-    def __init__(self, car: Car, grid: Grid, goal: Goal, workspace: Workspace, theta_major: np.ndarray, info=None):
-        self.car = car
+    def __init__(self, problem: Problem, grid: Grid, theta_major: np.ndarray, info: SolveInfo | None = None):
+        self.problem = problem
         self.grid = grid
-        self.goal = goal
-        self.workspace = workspace
         # (nt, nx, ny), each heading slice contiguous for the kernels; a plain ndarray view of a
         # memory map, since numba dispatches slowly on the np.memmap subclass
         self._u = np.asarray(theta_major)
         self.memory_mapped = isinstance(theta_major, np.memmap)
         self.info = info
-        self._collision_space = replace(workspace, margin=0.0)
         dx, dy, dt = grid.spacing
         # The lookahead compares values one scheme step ahead: far enough that interpolation
         # noise does not decide, near enough to be the scheme's own policy.
-        self.lookahead = float(getattr(info, "tau", 0.0) or 1.5 / max(1.0 / min(dx, dy), car.W / dt))
-        from .solver import running_cost
-
+        self.lookahead = float(getattr(info, "tau", 0.0) or 1.5 / max(1.0 / min(dx, dy), problem.car.W / dt))
         self.energy_weight = float((getattr(info, "extra", None) or {}).get("energy_weight", 0.0))
-        self.cost_rate = running_cost(car.control_set, self.energy_weight)  # per unit time, per control
+        self.cost_rate = running_cost(problem.car.control_set, self.energy_weight)  # per unit time, per control
+
+    @property
+    def car(self) -> Car:
+        return self.problem.car
+
+    @property
+    def goal(self) -> Goal:
+        return self.problem.goal
+
+    @property
+    def workspace(self) -> Workspace:
+        return self.problem.workspace
+
+    @property
+    def theta_major(self) -> np.ndarray:
+        """``u`` laid out ``(theta, x, y)``, each heading slice contiguous (read-only use)."""
+        return self._u
 
     # -- values ------------------------------------------------------------------------------
     @property
@@ -96,14 +111,14 @@ class ValueFunction:
         x, y, theta = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x, y, theta)))
         shape = x.shape
         dx, dy, dt = self.grid.spacing
-        out = kernels.interpolate(
+        out = interpolation.interpolate(
             self._u, self.grid.xlim[0], self.grid.ylim[0], dx, dy, dt,
             np.ascontiguousarray(x.ravel()), np.ascontiguousarray(y.ravel()), np.ascontiguousarray(theta.ravel()),
         )
-        out[out >= kernels.REACHABLE] = np.inf
+        out[out >= interpolation.REACHABLE] = np.inf
         out = out.reshape(shape)
         if check_collision:
-            out = np.where(self._collision_space.collides(self.car, x, y, theta), np.inf, out)
+            out = np.where(self.problem.collides(x, y, theta), np.inf, out)
         return out if shape else float(out)
 
     def gradient(self, x, y, theta) -> np.ndarray:
@@ -130,7 +145,7 @@ class ValueFunction:
         for n in range(1, LOOKAHEAD_STEPS):
             # a longer horizon counts only while the exact footprint stays clear on the way
             before = self.car.flow(states[..., None, :], controls, n * self.lookahead)
-            clear &= ~self._collision_space.collides(self.car, before[..., 0], before[..., 1], before[..., 2])
+            clear &= ~self.problem.collides(before[..., 0], before[..., 1], before[..., 2])
             h = (n + 1) * self.lookahead
             feet = self.car.flow(states[..., None, :], controls, h)
             q = h * self.cost_rate + self.time_to_go(feet[..., 0], feet[..., 1], feet[..., 2], check_collision=False)
@@ -179,28 +194,24 @@ class ValueFunction:
                 best = alt
         return controls[best]
 
-    def collides(self, states) -> bool:
-        """Whether the footprint meets a wall or an obstacle at any of the poses ``(n, 3)``."""
-        states = np.asarray(states, dtype=float).reshape(-1, 3)
-        return bool(self._collision_space.collides(self.car, states[:, 0], states[:, 1], states[:, 2]).any())
+    def step_clear(self, state, controls, dt: float) -> tuple[np.ndarray, np.ndarray]:
+        """Whether each control's step of ``dt`` from ``state`` is collision-free (checked exactly,
+        :meth:`Problem.motion_clear`), and the pose where each step ends."""
+        state = np.asarray(state, dtype=float)
+        controls = np.asarray(controls, dtype=float)
+        clear = self.problem.motion_clear(state, controls, dt)
+        return clear, self.car.flow(state, controls, dt)
 
-    def step_clear(self, state, controls, dt: float, substeps: int = 4) -> tuple[np.ndarray, np.ndarray]:
-        """Whether each control's step of ``dt`` from ``state`` is collision-free at ``substeps``
-        evenly spaced poses (the true shapes, no margin), and the pose where each step ends."""
-        path = self.car.flow(np.asarray(state, dtype=float), np.asarray(controls)[:, None, :], np.arange(1, substeps + 1) / substeps * dt)
-        clear = ~self._collision_space.collides(self.car, path[..., 0], path[..., 1], path[..., 2]).any(axis=1)
-        return clear, path[:, -1]
-
-    def safe_control(self, state, dt: float, previous=None, hysteresis: float = 0.1, substeps: int = 4) -> np.ndarray:
+    def safe_control(self, state, dt: float, previous=None, hysteresis: float = 0.1) -> np.ndarray:
         """The lookahead control (:meth:`choose`) among those whose step of ``dt`` is
-        collision-free at ``substeps`` evenly spaced poses: between nodes the footprint can clip
-        a corner that the grid's values do not see. Where no such control has a finite
+        collision-free: between nodes the footprint can clip a corner that the grid's values do
+        not see. Where no such control has a finite
         lookahead value, the one whose step ends at the least time-to-go; ``(0, 0)`` (stand
         still) if every step collides.
         """
         state = np.asarray(state, dtype=float)
         controls = self.car.control_set
-        clear, end = self.step_clear(state, controls, dt, substeps)
+        clear, end = self.step_clear(state, controls, dt)
         if not clear.any():
             return np.zeros(2)
         q = np.where(clear, self.lookahead_values(*state), np.inf)
@@ -211,7 +222,7 @@ class ValueFunction:
 
     def handover_target(self, state, radius: float) -> np.ndarray | None:
         """The goal pose to hand over to: the quickest, within ``radius`` of free-space time, whose
-        exact free-space manoeuvre is collision-free (checked every 5 mm of travel).
+        exact free-space manoeuvre is collision-free (checked exactly).
 
         For a point goal the only candidate is the goal; for a target set, poses spread over the
         set just inside its boundary, so that a car beside the goal need not reach its centre.
@@ -224,7 +235,7 @@ class ValueFunction:
         for n in np.argsort(times):
             if times[n] > radius:
                 return None
-            if not self.collides(free_space_states(self.car, state, targets[n], dt=0.005)):
+            if self.problem.rows_clear(state, free_space_path(self.car, state, targets[n])):
                 return targets[n]
         return None
 
@@ -259,7 +270,7 @@ class ValueFunction:
             max_time = (2 * u0 + 1) / self.cost_rate.min() if np.isfinite(u0) else 0.0
         states, controls, times = [s], [], [0.0]
         reached = bool(self.goal.contains(*s))
-        collided = bool(self._collision_space.collides(self.car, *s))
+        collided = bool(self.problem.collides(*s))
         t = 0.0
         while not (reached or collided) and t < max_time:
             rows = self.handover_path(s, handover) if handover > 0 else None
@@ -279,12 +290,14 @@ class ValueFunction:
                     break  # every control's step collides
             else:
                 c = self.control(*s, method=method)
-            s = self.car.flow(s, c, dt)
-            t += dt
+            contact = float(self.problem.first_contact(s, c, dt))
+            collided = np.isfinite(contact)  # the car stops where it touches
+            h = contact if collided else dt
+            s = self.car.flow(s, c, h)
+            t += h
             states.append(s)
             controls.append(c)
             times.append(t)
-            collided = bool(self._collision_space.collides(self.car, *s))
             reached = bool(self.goal.contains(*s))
         return Rollout(
             times=np.asarray(times),
@@ -296,8 +309,12 @@ class ValueFunction:
 
     # -- persistence ---------------------------------------------------------------------------
     def metadata(self) -> dict:
+        from .solver import SOLVER_VERSION
+
         return {
             "format_version": FORMAT_VERSION,
+            "solver_version": SOLVER_VERSION,
+            "sha256": values_checksum(self._u),
             "car": self.car.to_dict(),
             "grid": self.grid.to_dict(),
             "goal": self.goal.to_dict(),
@@ -306,7 +323,7 @@ class ValueFunction:
         }
 
     def save(self, path) -> Path:
-        """Write an uncompressed ``.npz`` (values and JSON metadata) atomically."""
+        """Write an uncompressed ``.npz`` (values, their SHA-256 and JSON metadata) atomically."""
         path = Path(path)
         with atomic_write(path) as f:
             np.savez(f, values=np.ascontiguousarray(self._u), meta=np.array(json.dumps(self.metadata())))
@@ -318,9 +335,18 @@ class ValueFunction:
 
         ``mmap`` maps the values read-only instead of reading them (processes share the pages).
         Keyword arguments ``car``, ``grid``, ``goal``, ``workspace`` are checked against the
-        file's: a mismatch, a newer format or a damaged file raises ``ValueError``.
+        file's. A missing file raises ``FileNotFoundError``; a file that is not a value function,
+        a newer format, values whose checksum does not match (damaged bytes) or a mismatch with
+        ``expected`` raise ``ValueError`` naming the file.
         """
         path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"no value-function file at {path}")
+        for name in expected:
+            if name not in ("car", "grid", "goal", "workspace"):
+                raise TypeError(f"load() got an unexpected keyword argument {name!r}")
+        if not zipfile.is_zipfile(path):
+            raise ValueError(f"{path} is not a value-function file (an .npz written by ValueFunction.save)")
         try:
             with np.load(path, allow_pickle=False) as data:
                 meta = json.loads(str(data["meta"]))
@@ -332,6 +358,8 @@ class ValueFunction:
             raise ValueError(
                 f"{path} has format version {version!r}; this version of hjcar reads up to {FORMAT_VERSION}"
             )
+        if meta.get("sha256") != values_checksum(values):
+            raise ValueError(f"{path} is damaged: the checksum of its values does not match the one it records")
         try:
             car = Car(**{**meta["car"], "footprint": tuple(map(tuple, meta["car"]["footprint"]))})
             grid = Grid(shape=tuple(meta["grid"]["shape"]), xlim=tuple(meta["grid"]["xlim"]), ylim=tuple(meta["grid"]["ylim"]))
@@ -342,20 +370,24 @@ class ValueFunction:
             raise ValueError(f"{path} has incomplete metadata: {err}") from err
         found = {"car": car, "grid": grid, "goal": goal, "workspace": workspace}
         for name, want in expected.items():
-            if name not in found:
-                raise TypeError(f"load() got an unexpected keyword argument {name!r}")
             if want is not None and want != found[name]:
                 raise ValueError(f"{path} was made for {name}={found[name]!r}, not {want!r}")
         if values.shape != (grid.shape[2], grid.shape[0], grid.shape[1]):
             raise ValueError(f"{path} holds values of shape {values.shape}, not the grid's {grid.shape}")
         info = None
         if meta.get("info"):
-            from .solver import SolveInfo
-
             i = dict(meta["info"])
             i["residuals"] = tuple(i["residuals"])
-            info = SolveInfo(**i)
-        return cls(car=car, grid=grid, goal=goal, workspace=workspace, theta_major=values, info=info)
+            try:
+                info = SolveInfo(**i)
+            except TypeError as err:
+                raise ValueError(f"{path} has solve information of another version: {err}") from err
+        return cls(problem=Problem(car, workspace, goal), grid=grid, theta_major=values, info=info)
+
+
+def values_checksum(values: np.ndarray) -> str:
+    """SHA-256 of the values' bytes (C order)."""
+    return hashlib.sha256(np.ascontiguousarray(values).view(np.uint8)).hexdigest()
 
 
 def _mmap_member(path: Path, name: str) -> np.ndarray:

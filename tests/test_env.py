@@ -61,38 +61,66 @@ def test_info_keys_are_the_same_every_step(env):
 
 
 def test_collision_agrees_with_the_solver_mask(env):
+    """The env's collision rule, the solver's mask and pymunk's overlap test agree on nodes
+    (pymunk counts touching as overlap; no node lies within a micrometre of an obstacle here)."""
     e = env.unwrapped
     e.reset(seed=0)
     world = CollisionWorld(e.car, e.scenario.workspace())
-    mask = e.workspace.admissible_mask(e.car, e.grid)
+    mask = e.problem.admissible_mask(e.grid)
     rng = np.random.default_rng(0)
     idx = [rng.integers(0, n, 2000) for n in e.grid.shape]
     poses = np.stack([e.grid.x[idx[0]], e.grid.y[idx[1]], e.grid.theta[idx[2]]], -1)
+    assert 0.1 < mask[tuple(idx)].mean() < 0.95
     assert np.array_equal(~world.collides_many(poses), mask[tuple(idx)])
+    assert np.array_equal(~e.problem.collides(*poses.T), mask[tuple(idx)])
 
 
-def test_steps_collide_exactly_when_a_fine_sweep_of_the_motion_does(env):
-    """The clearance shortcut and the sub-steps miss no contact that 2 mm steps would find."""
-    from planners import kernels
+def test_steps_collide_exactly_when_the_motion_does(env):
+    """Each step's motion is checked exactly: against 2001 instants of the exact flow checked by
+    pymunk, a step that overlaps something at any instant ends in a collision, and a step that
+    ends in a collision comes within a few micrometres of something (shapely's distance)."""
+    import shapely
 
     e = env.unwrapped
     rng = np.random.default_rng(2)
     world = CollisionWorld(e.car, e.scenario.workspace())
+    x0, x1, y0, y1 = e.workspace.bounds
+    walls = shapely.Polygon([(x0 - 1, y0 - 1), (x1 + 1, y0 - 1), (x1 + 1, y1 + 1), (x0 - 1, y1 + 1)], [[(x0, y0), (x1, y0), (x1, y1), (x0, y1)]])
+    things = shapely.union_all([walls, e.workspace.obstacle_union])
     hits = 0
-    for n in range(300):
+    for n in range(150):
         env.reset(seed=n)
         s = e._state.copy()
-        a = rng.uniform(-1, 1, 2)
-        for _ in range(5):
-            _, _, term, _, info = env.step(a.astype(np.float32))
-            fine = [kernels.flow_pose(*s, float(np.float32(a[0])), float(np.float32(a[1])), t, e.car.W, e.car.d) for t in np.linspace(0, e.dt, 11)[1:]]
-            expected = any(world.collides(*p) for p in fine)
-            assert info["collision"] == expected
-            hits += expected
+        a = rng.uniform(-1, 1, 2).astype(np.float32)
+        for _ in range(15):
+            _, _, term, _, info = env.step(a)
+            fine = e.car.flow(s, a.astype(float), np.linspace(0, e.dt, 2001))
+            overlap = bool(world.collides_many(fine).any())
+            if overlap:
+                assert info["collision"]
+            if info["collision"]:
+                near = shapely.distance(e.car.polygons_at(*fine.T), things).min()
+                assert near < 5e-6
+            hits += info["collision"]
             if term:
                 break
             s = e._state.copy()
     assert hits > 5
+
+
+def test_a_post_thinner_than_a_step_is_not_passed_through():
+    """A 1.3 mm post across the car's path: one step of 0.02 moves every corner past it, and
+    the step must still end at the post."""
+    from hjenv.scenarios import Scenario
+
+    post = ((0.3, -0.05), (0.3013, -0.05), (0.3013, 0.05), (0.3, 0.05))
+    scenario = Scenario("post", obstacles=(post,), goals=((-0.5, 0.5, 0.0),), grid_shape=(101, 101, 36))
+    e = gym.make("HJCar-v0", scenario=scenario).unwrapped
+    e.reset(options={"start": (0.3 - 0.07 - 0.015, 0.0, 0.0)})
+    _, _, term, _, info = e.step(np.array([1.0, 0.0], np.float32))
+    assert term and info["collision"]
+    nose = e.car.footprint_at(*info["state"])[:, 0].max()
+    assert 0.3 - 1e-5 < nose <= 0.3
 
 
 def test_range_sensors_measure_distance_to_the_walls():
@@ -164,20 +192,40 @@ def test_bad_actions_raise_and_large_ones_are_clipped(env):
 
 def test_shaped_reward_is_time_plus_potential_difference():
     e = gym.make("HJCar-v0", reward_mode="shaped", **SMALL)
-    _, info = e.reset(seed=3)
-    u = info["time_to_go"]
-    obs, r, term, trunc, info = e.step(np.array([1.0, 0.0], np.float32))
-    if not term:
+    _, info = e.reset(options={"start": (-0.5, -0.6, math.pi / 2), "goal_index": 0})
+    for _ in range(5):
+        u = info["time_to_go"]
+        obs, r, term, trunc, info = e.step(np.array([1.0, 0.3], np.float32))
+        assert not term and math.isfinite(u) and math.isfinite(info["time_to_go"])
         assert r == pytest.approx(-e.unwrapped.dt + u - info["time_to_go"])
 
 
-def test_goal_env_compute_reward_matches_step():
+def test_goal_env_reward_is_zero_exactly_on_success_and_success_ends_the_episode():
+    """The goal env judges success on the numbers it observes: reward 0 iff ``is_success``, and
+    success terminates, also for starts a hair inside and outside the goal's radius."""
     e = gym.make("HJCarGoal-v0", **SMALL)
-    obs, info = e.reset(seed=0)
-    for _ in range(10):
+    base = e.unwrapped
+    obs, info = e.reset(seed=0, options={"goal_index": 0})
+    g = base.goal
+    seen = {True: 0, False: 0}
+    for offset in (-5e-7, -1e-9, 1e-9, 5e-7):
+        # start behind the goal, heading at it, so that one forward step ends at the radius + offset
+        start = (g.x - g.position_tol - offset - base.dt, g.y, g.theta)
+        obs, info = e.reset(options={"start": start, "goal_index": 0})
+        obs, r, term, trunc, info = e.step(np.array([1.0, 0.0], np.float32))
+        assert (r == 0.0) == info["is_success"]
+        assert info["is_success"] == (offset < 0)
+        assert term == info["is_success"]
+        assert r == float(base.compute_reward(obs["achieved_goal"], obs["desired_goal"], info))
+        seen[info["is_success"]] += 1
+    assert seen[True] == seen[False] == 2
+    for _ in range(20):
         obs, r, term, trunc, info = e.step(e.action_space.sample())
-        assert r == pytest.approx(float(e.unwrapped.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)))
-    batch = e.unwrapped.compute_reward(np.stack([obs["desired_goal"]] * 3), np.stack([obs["desired_goal"]] * 3), np.array([{"collision": False}] * 3))
+        assert r == float(base.compute_reward(obs["achieved_goal"], obs["desired_goal"], info))
+        assert (r == 0.0) == info["is_success"] and (not info["is_success"] or term)
+        if term:
+            break
+    batch = base.compute_reward(np.stack([obs["desired_goal"]] * 3), np.stack([obs["desired_goal"]] * 3), np.array([{"collision": False}] * 3))
     np.testing.assert_array_equal(batch, np.zeros(3))
 
 
@@ -225,9 +273,9 @@ def test_obstacle_course_times_are_times_and_thin_fronts_are_reached():
     for goal_id in range(len(env.goals)):
         u = env.value_function(goal_id).values
         assert np.count_nonzero(u[np.isfinite(u)] > 5.0) <= 5
-    _, info = env.reset(seed=11)
+    # in the passage between the bar (x <= -0.1) and the wall (x >= 0.1), across it
+    _, info = env.reset(options={"start": (0.0, 0.15, 0.0), "goal_index": 0})
     start = info["state"]
-    assert abs(start[0]) < 0.01 and abs(start[1] - 0.2) < 0.01  # in the passage, across it
     out = env.value_function().rollout(start)
     assert out.reached and not out.collided
     assert info["optimal_time"] < 1.1 * out.time and out.time < 1.1 * info["optimal_time"]

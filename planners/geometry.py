@@ -1,0 +1,350 @@
+"""The collision rule: the footprint's clearance from walls and obstacles, and motions checked
+exactly.
+
+A pose *collides* when its footprint comes within ``CONTACT`` of an obstacle or a wall (touching
+counts as meeting). A motion under a constant control is checked without sampling. Every
+footprint vertex moves on a line or on a circle about the turning centre, so the first contact
+with a wall is found in closed form. Against obstacles, every point of the body moves at most
+``speed`` (the turning rate times its farthest distance from the turning centre, or ``|v|``
+on a straight line), so a pose with clearance ``c`` stays clear for ``c / speed``: stepping by
+that much at a time (conservative advancement) never steps over an obstacle, however thin.
+
+Plain numba functions over packed arrays (see :class:`Geometry`), shared by the solver's mask
+and exact seeding, the environment's steps and the expert's checks.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from numba import njit, prange
+
+# Closer than this counts as contact: conservative advancement cannot reach zero clearance, and
+# a motion that grazes an obstacle within a micrometre is treated as touching it.
+CONTACT = 1e-6
+TWO_PI = 2.0 * math.pi
+# A motion needing more advancement steps than this is reported as colliding (conservative):
+# only a motion that stays within a few micrometres of an obstacle for a long way gets here.
+MAX_ADVANCES = 200_000
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """The arrays the kernels read: walls, obstacle edges and the footprint.
+
+    ``bounds``: ``(xmin, xmax, ymin, ymax)`` of the walls; ``edges``: ``(E, 4)`` segments
+    ``x0, y0, x1, y1`` of every ring of the obstacles (exteriors and holes, so the even-odd rule
+    tells inside from outside); ``footprint``: ``(m, 2)`` body-frame vertices; ``radius``: the
+    largest distance from the centre to a vertex; ``d``, ``W``, ``reach``: the car's.
+    """
+
+    bounds: np.ndarray
+    edges: np.ndarray
+    footprint: np.ndarray
+    radius: float
+    d: float
+    W: float
+    reach: float
+
+    @classmethod
+    def build(cls, car, bounds, obstacles: shapely.Geometry) -> "Geometry":
+        rings = []
+        for part in getattr(obstacles, "geoms", [obstacles]):
+            if part.is_empty:
+                continue
+            rings.append(np.asarray(part.exterior.coords))
+            rings.extend(np.asarray(h.coords) for h in part.interiors)
+        edges = (
+            np.concatenate([np.concatenate([r[:-1], r[1:]], axis=1) for r in rings])
+            if rings
+            else np.zeros((0, 4))
+        )
+        fp = np.ascontiguousarray(car.vertices, dtype=np.float64)
+        return cls(
+            bounds=np.asarray(bounds, dtype=np.float64),
+            edges=np.ascontiguousarray(edges, dtype=np.float64),
+            footprint=fp,
+            radius=float(np.max(np.hypot(fp[:, 0], fp[:, 1]))),
+            d=float(car.d),
+            W=float(car.W),
+            reach=float(car.reach),
+        )
+
+    @property
+    def args(self) -> tuple:
+        """The positional arguments of :func:`clearance` after the pose."""
+        return self.bounds, self.edges, self.footprint, self.radius
+
+    @property
+    def motion_args(self) -> tuple:
+        """The positional arguments of :func:`first_contact` after the pose and control."""
+        return self.bounds, self.edges, self.footprint, self.radius, self.W, self.d, self.reach
+
+
+@njit(cache=True, inline="always")
+def _point_segment(px, py, ax, ay, bx, by):
+    ex, ey = bx - ax, by - ay
+    ll = ex * ex + ey * ey
+    t = 0.0 if ll == 0.0 else ((px - ax) * ex + (py - ay) * ey) / ll
+    t = min(max(t, 0.0), 1.0)
+    dx, dy = px - ax - t * ex, py - ay - t * ey
+    return math.sqrt(dx * dx + dy * dy)
+
+
+@njit(cache=True, inline="always")
+def _cross(ax, ay, bx, by, cx, cy):
+    return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
+
+
+@njit(cache=True)
+def _segment_segment(ax, ay, bx, by, cx, cy, dx, dy):
+    """Distance between segments ab and cd (0 where they meet)."""
+    d1 = _cross(ax, ay, bx, by, cx, cy)
+    d2 = _cross(ax, ay, bx, by, dx, dy)
+    d3 = _cross(cx, cy, dx, dy, ax, ay)
+    d4 = _cross(cx, cy, dx, dy, bx, by)
+    if ((d1 > 0.0 and d2 < 0.0) or (d1 < 0.0 and d2 > 0.0)) and ((d3 > 0.0 and d4 < 0.0) or (d3 < 0.0 and d4 > 0.0)):
+        return 0.0
+    return min(
+        min(_point_segment(ax, ay, cx, cy, dx, dy), _point_segment(bx, by, cx, cy, dx, dy)),
+        min(_point_segment(cx, cy, ax, ay, bx, by), _point_segment(dx, dy, ax, ay, bx, by)),
+    )
+
+
+@njit(cache=True)
+def _inside_footprint(px, py, x, y, c, s, footprint):
+    """Even-odd test of a point against the footprint placed at ``(x, y)`` turned by ``(c, s)``."""
+    # the point in the body frame
+    qx = c * (px - x) + s * (py - y)
+    qy = -s * (px - x) + c * (py - y)
+    inside = False
+    m = footprint.shape[0]
+    j = m - 1
+    for i in range(m):
+        xi, yi, xj, yj = footprint[i, 0], footprint[i, 1], footprint[j, 0], footprint[j, 1]
+        if (yi > qy) != (yj > qy):
+            if qx < xj + (qy - yj) * (xi - xj) / (yi - yj):
+                inside = not inside
+        j = i
+    return inside
+
+
+@njit(cache=True)
+def _inside_edges(px, py, edges):
+    """Even-odd test of a point against all obstacle rings."""
+    inside = False
+    for e in range(edges.shape[0]):
+        ax, ay, bx, by = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
+        if (ay > py) != (by > py):
+            xc = ax + (py - ay) * (bx - ax) / (by - ay)
+            if px < xc:
+                inside = not inside
+    return inside
+
+
+@njit(cache=True)
+def _obstacle_clearance(x, y, c, s, best, edges, footprint, radius):
+    """The least of ``best`` and the footprint's distance to the obstacles (``<= 0`` on contact),
+    the footprint placed at ``(x, y)`` turned by ``(c, s) = (cos, sin)``."""
+    m = footprint.shape[0]
+    for e in range(edges.shape[0]):
+        ax, ay, bx, by = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
+        # the centre's distance less the footprint's radius bounds the footprint's from below
+        if _point_segment(x, y, ax, ay, bx, by) - radius >= best:
+            continue
+        px = x + c * footprint[m - 1, 0] - s * footprint[m - 1, 1]
+        py = y + s * footprint[m - 1, 0] + c * footprint[m - 1, 1]
+        for q in range(m):
+            qx = x + c * footprint[q, 0] - s * footprint[q, 1]
+            qy = y + s * footprint[q, 0] + c * footprint[q, 1]
+            best = min(best, _segment_segment(px, py, qx, qy, ax, ay, bx, by))
+            px, py = qx, qy
+        if best <= 0.0:
+            return 0.0
+        # an obstacle vertex inside the footprint without its edges crossing: all of it inside
+        if _inside_footprint(ax, ay, x, y, c, s, footprint):
+            return -1.0
+    if edges.shape[0] > 0:
+        vx = x + c * footprint[0, 0] - s * footprint[0, 1]
+        vy = y + s * footprint[0, 0] + c * footprint[0, 1]
+        if _inside_edges(vx, vy, edges):
+            return -1.0  # the whole footprint inside an obstacle
+    return best
+
+
+@njit(cache=True)
+def clearance(x, y, theta, bounds, edges, footprint, radius):
+    """Distance from the footprint at ``(x, y, theta)`` to the nearest wall or obstacle; ``<= 0``
+    where it touches, overlaps or leaves the walls."""
+    c, s = math.cos(theta), math.sin(theta)
+    best = np.inf
+    for q in range(footprint.shape[0]):
+        vx = x + c * footprint[q, 0] - s * footprint[q, 1]
+        vy = y + s * footprint[q, 0] + c * footprint[q, 1]
+        best = min(best, vx - bounds[0], bounds[1] - vx, vy - bounds[2], bounds[3] - vy)
+    if best <= 0.0:
+        return best
+    return _obstacle_clearance(x, y, c, s, best, edges, footprint, radius)
+
+
+@njit(cache=True, inline="always")
+def flow_pose(x, y, theta, v, w, t, W, d):
+    """Exact flow of one pose under a constant control (the scalar form of ``Car.flow``)."""
+    rx = x - d * math.cos(theta)
+    ry = y - d * math.sin(theta)
+    rate = w * W
+    theta1 = theta + rate * t
+    if abs(rate) > 1e-12:
+        rx += v / rate * (math.sin(theta1) - math.sin(theta))
+        ry += v / rate * (math.cos(theta) - math.cos(theta1))
+    else:
+        rx += v * t * math.cos(theta)
+        ry += v * t * math.sin(theta)
+    return rx + d * math.cos(theta1), ry + d * math.sin(theta1), theta1
+
+
+@njit(cache=True, inline="always")
+def _first_cos_below(g0, sigma, a):
+    """The least ``s >= 0`` with ``cos(g0 + sigma s) <= a`` (``inf`` if none)."""
+    if a >= 1.0:
+        return 0.0
+    if a < -1.0:
+        return np.inf
+    c = math.acos(a)
+    g = g0 % TWO_PI
+    if c <= g <= TWO_PI - c:
+        return 0.0
+    if sigma > 0:
+        return c - g if g < c else c + TWO_PI - g
+    return g + c if g < c else g - (TWO_PI - c)
+
+
+@njit(cache=True)
+def wall_contact(x, y, theta, v, w, duration, bounds, footprint, W, d):
+    """The first time in ``[0, duration]`` at which a footprint vertex comes within ``CONTACT``
+    of a wall under the constant control ``(v, w)``, or ``inf``: in closed form, as every vertex
+    moves on a line or on a circle about the turning centre (the footprint's extreme points
+    towards a wall are vertices)."""
+    c, s = math.cos(theta), math.sin(theta)
+    lo_x, hi_x, lo_y, hi_y = bounds[0] + CONTACT, bounds[1] - CONTACT, bounds[2] + CONTACT, bounds[3] - CONTACT
+    rate = w * W
+    best = np.inf
+    if abs(rate) <= 1e-12:
+        ux, uy = v * c, v * s
+        for q in range(footprint.shape[0]):
+            px = x + c * footprint[q, 0] - s * footprint[q, 1]
+            py = y + s * footprint[q, 0] + c * footprint[q, 1]
+            if px <= lo_x or px >= hi_x or py <= lo_y or py >= hi_y:
+                return 0.0
+            if ux < 0:
+                best = min(best, (lo_x - px) / ux)
+            elif ux > 0:
+                best = min(best, (hi_x - px) / ux)
+            if uy < 0:
+                best = min(best, (lo_y - py) / uy)
+            elif uy > 0:
+                best = min(best, (hi_y - py) / uy)
+        return best if best <= duration else np.inf
+    # the turning centre: the rear axle plus v / rate to the left (the rear axle itself for v = 0)
+    cx = x - d * c - v / rate * s
+    cy = y - d * s + v / rate * c
+    sigma = 1.0 if rate > 0 else -1.0
+    for q in range(footprint.shape[0]):
+        px = x + c * footprint[q, 0] - s * footprint[q, 1]
+        py = y + s * footprint[q, 0] + c * footprint[q, 1]
+        rho = math.hypot(px - cx, py - cy)
+        if rho == 0.0:
+            if px <= lo_x or px >= hi_x or py <= lo_y or py >= hi_y:
+                return 0.0
+            continue
+        g = math.atan2(py - cy, px - cx)
+        # x = cx + rho cos(g'), y = cy + rho cos(g' - pi/2), with g' = g + sigma * angle
+        a = min(
+            _first_cos_below(g, sigma, (lo_x - cx) / rho),
+            _first_cos_below(g + math.pi, sigma, -(hi_x - cx) / rho),
+            _first_cos_below(g - 0.5 * math.pi, sigma, (lo_y - cy) / rho),
+            _first_cos_below(g + 0.5 * math.pi, sigma, -(hi_y - cy) / rho),
+        )
+        best = min(best, a / abs(rate))
+    return best if best <= duration else np.inf
+
+
+@njit(cache=True)
+def first_contact(x, y, theta, v, w, duration, bounds, edges, footprint, radius, W, d, reach):
+    """The first time in ``[0, duration]`` at which the motion under ``(v, w)`` from the pose
+    comes within ``CONTACT`` of a wall or obstacle, or ``inf`` if it never does.
+
+    Walls in closed form (:func:`wall_contact`); obstacles by conservative advancement: between
+    the poses it visits the clearance provably stays above ``CONTACT / 2``, so no contact is
+    missed, and the time returned is one at which the clearance is at most ``CONTACT``. Only a
+    motion that stays within a few micrometres of an obstacle for ``MAX_ADVANCES`` steps is
+    reported as touching without having come within ``CONTACT``.
+    """
+    t_wall = wall_contact(x, y, theta, v, w, duration, bounds, footprint, W, d)
+    if edges.shape[0] == 0:
+        return t_wall
+    end = min(duration, t_wall)
+    rate = w * W
+    if abs(rate) <= 1e-12:
+        speed = abs(v)
+    else:
+        # every point turns about the centre: its speed is |rate| times its distance from it
+        c, s = math.cos(theta), math.sin(theta)
+        cx = x - d * c - v / rate * s
+        cy = y - d * s + v / rate * c
+        far = 0.0
+        for q in range(footprint.shape[0]):
+            far = max(far, math.hypot(x + c * footprint[q, 0] - s * footprint[q, 1] - cx,
+                                      y + s * footprint[q, 0] + c * footprint[q, 1] - cy))
+        speed = abs(rate) * far
+    t = 0.0
+    for _ in range(MAX_ADVANCES):
+        px, py, pt = flow_pose(x, y, theta, v, w, t, W, d)
+        clear = _obstacle_clearance(px, py, math.cos(pt), math.sin(pt), np.inf, edges, footprint, radius)
+        if clear <= CONTACT:
+            return t
+        if speed == 0.0:
+            return t_wall
+        # the clearance stays above CONTACT / 2 for this long (no point moves faster than
+        # ``speed``); aiming below CONTACT, the steps reach it in finitely many
+        t += (clear - 0.5 * CONTACT) / speed
+        if t >= end:
+            return t_wall
+    return t
+
+
+@njit(parallel=True, cache=True)
+def clearances(x, y, theta, bounds, edges, footprint, radius):
+    """:func:`clearance` at many poses."""
+    n = x.shape[0]
+    out = np.empty(n)
+    for q in prange(n):
+        out[q] = clearance(x[q], y[q], theta[q], bounds, edges, footprint, radius)
+    return out
+
+
+@njit(parallel=True, cache=True)
+def first_contacts(x, y, theta, v, w, duration, bounds, edges, footprint, radius, W, d, reach):
+    """:func:`first_contact` for many poses and controls (all arrays of one length)."""
+    n = x.shape[0]
+    out = np.empty(n)
+    for q in prange(n):
+        out[q] = first_contact(x[q], y[q], theta[q], v[q], w[q], duration[q], bounds, edges, footprint, radius, W, d, reach)
+    return out
+
+
+@njit(parallel=True, cache=True)
+def admissible_slices(xg, yg, theta, bounds, edges, footprint, radius):
+    """``out[k, i, j]``: the pose ``(xg[i], yg[j], theta[k])`` is admissible (clearance above
+    ``CONTACT``)."""
+    nt, nx, ny = theta.shape[0], xg.shape[0], yg.shape[0]
+    out = np.empty((nt, nx, ny), dtype=np.bool_)
+    for kk in prange(nt * nx):
+        k = kk // nx
+        i = kk % nx
+        for j in range(ny):
+            out[k, i, j] = clearance(xg[i], yg[j], theta[k], bounds, edges, footprint, radius) > CONTACT
+    return out

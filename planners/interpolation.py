@@ -1,0 +1,68 @@
+"""Trilinear interpolation of values on the grid, periodic in the heading.
+
+Value arrays are laid out ``(theta, x, y)`` so that a heading slice is contiguous. Unreachable
+and inadmissible nodes hold ``BIG``, a finite sentinel: ``0 * BIG = 0`` where ``0 * inf`` would be
+``nan``, and any positive interpolation weight on it gives a value far above ``REACHABLE``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+BIG = 1e30
+REACHABLE = 1e9  # values at or above this are unreachable
+TWO_PI = 2.0 * math.pi
+
+
+@njit(cache=True)
+def interpolate_point(u, x0, y0, dx, dy, dt, px, py, pt):
+    """Trilinear interpolation of ``u[(theta, x, y)]`` at one point, periodic in theta.
+
+    ``BIG`` outside the grid or where a corner with positive weight is unreachable.
+    """
+    nt, nx, ny = u.shape
+    fx = (px - x0) / dx
+    fy = (py - y0) / dy
+    if not (fx >= 0.0 and fx <= nx - 1 and fy >= 0.0 and fy <= ny - 1 and np.isfinite(pt)):
+        return BIG
+    a0 = min(int(math.floor(fx)), nx - 2)
+    b0 = min(int(math.floor(fy)), ny - 2)
+    ax = fx - a0
+    ay = fy - b0
+    ft = (pt % TWO_PI) / dt
+    t0 = int(math.floor(ft))
+    at = ft - t0
+    t0 = t0 % nt
+    t1 = (t0 + 1) % nt
+    v = 0.0
+    for e in range(2):
+        te = t0 if e == 0 else t1
+        we = (1.0 - at) if e == 0 else at
+        if we <= 0.0:
+            continue
+        for a in range(2):
+            wa = (1.0 - ax) if a == 0 else ax
+            if wa <= 0.0:
+                continue
+            for b in range(2):
+                wb = (1.0 - ay) if b == 0 else ay
+                if wb <= 0.0:
+                    continue
+                val = u[te, a0 + a, b0 + b]
+                if val >= REACHABLE:
+                    return BIG
+                v += we * wa * wb * val
+    return v
+
+
+@njit(parallel=True, cache=True)
+def interpolate(u, x0, y0, dx, dy, dt, px, py, pt):
+    """:func:`interpolate_point` at many points."""
+    n = px.shape[0]
+    out = np.empty(n)
+    for m in prange(n):
+        out[m] = interpolate_point(u, x0, y0, dx, dy, dt, px[m], py[m], pt[m])
+    return out

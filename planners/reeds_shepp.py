@@ -1,0 +1,385 @@
+"""Exact shortest paths of unit turning radius: Reeds-Shepp (forwards and backwards) and Dubins
+(forwards only), as numba functions of the goal's pose relative to the start's.
+
+Reeds-Shepp after Reeds & Shepp 1990, in the form of OMPL's ``ReedsSheppStateSpace``. A path
+is a word (row of ``RS_WORDS``) and up to five signed segment lengths: positive forward,
+negative backward. Segment letters: 0 none, 1 left, 2 straight, 3 right.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+PI = math.pi
+TWO_PI = 2.0 * math.pi
+
+# ---------------------------------------------------------------------------------------------
+# Reeds-Shepp paths of unit turning radius (after Reeds & Shepp 1990, in the form of OMPL's
+# ReedsSheppStateSpace). A path is a word type (row of RS_WORDS) and up to five signed segment
+# lengths: positive forward, negative backward. Segment letters: 0 none, 1 left, 2 straight, 3 right.
+# ---------------------------------------------------------------------------------------------
+
+RS_WORDS = np.array(
+    [
+        [1, 3, 1, 0, 0],
+        [3, 1, 3, 0, 0],
+        [1, 3, 1, 3, 0],
+        [3, 1, 3, 1, 0],
+        [1, 3, 2, 1, 0],
+        [3, 1, 2, 3, 0],
+        [1, 2, 3, 1, 0],
+        [3, 2, 1, 3, 0],
+        [1, 3, 2, 3, 0],
+        [3, 1, 2, 1, 0],
+        [3, 2, 3, 1, 0],
+        [1, 2, 1, 3, 0],
+        [1, 2, 3, 0, 0],
+        [3, 2, 1, 0, 0],
+        [1, 2, 1, 0, 0],
+        [3, 2, 3, 0, 0],
+        [1, 3, 2, 1, 3],
+        [3, 1, 2, 3, 1],
+    ],
+    dtype=np.int64,
+)
+_ZERO = 10 * np.finfo(np.float64).eps
+HALF_PI = 0.5 * math.pi
+
+
+@njit(cache=True)
+def _mod2pi(x):
+    v = x - TWO_PI * float(int(x / TWO_PI))  # fmod, truncating towards zero
+    if v < -PI:
+        v += TWO_PI
+    elif v > PI:
+        v -= TWO_PI
+    return v
+
+
+@njit(cache=True)
+def _tau_omega(u, v, xi, eta, phi):
+    delta = _mod2pi(u - v)
+    A = math.sin(u) - math.sin(delta)
+    B = math.cos(u) - math.cos(delta) - 1.0
+    t1 = math.atan2(eta * A - xi * B, xi * A + eta * B)
+    t2 = 2.0 * (math.cos(delta) - math.cos(v) - math.cos(u)) + 3.0
+    tau = _mod2pi(t1 + PI) if t2 < 0 else _mod2pi(t1)
+    omega = _mod2pi(tau - u + v - phi)
+    return tau, omega
+
+
+@njit(cache=True)
+def _LpSpLp(x, y, phi):
+    xi = x - math.sin(phi)
+    eta = y - 1.0 + math.cos(phi)
+    u = math.hypot(xi, eta)
+    t = math.atan2(eta, xi)
+    if t >= -_ZERO:
+        v = _mod2pi(phi - t)
+        if v >= -_ZERO:
+            return True, t, u, v
+    return False, 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def _LpSpRp(x, y, phi):
+    xi = x + math.sin(phi)
+    eta = y - 1.0 - math.cos(phi)
+    u1 = xi * xi + eta * eta
+    t1 = math.atan2(eta, xi)
+    if u1 >= 4.0:
+        u = math.sqrt(u1 - 4.0)
+        theta = math.atan2(2.0, u)
+        t = _mod2pi(t1 + theta)
+        v = _mod2pi(t - phi)
+        return t >= -_ZERO and v >= -_ZERO, t, u, v
+    return False, 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def _LpRmL(x, y, phi):
+    xi = x - math.sin(phi)
+    eta = y - 1.0 + math.cos(phi)
+    u1 = math.hypot(xi, eta)
+    theta = math.atan2(eta, xi)
+    if u1 <= 4.0:
+        u = -2.0 * math.asin(0.25 * u1)
+        t = _mod2pi(theta + 0.5 * u + PI)
+        v = _mod2pi(phi - t + u)
+        return t >= -_ZERO and u <= _ZERO, t, u, v
+    return False, 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def _LpRupLumRm(x, y, phi):
+    xi = x + math.sin(phi)
+    eta = y - 1.0 - math.cos(phi)
+    rho = 0.25 * (2.0 + math.sqrt(xi * xi + eta * eta))
+    if rho <= 1.0:
+        u = math.acos(rho)
+        t, v = _tau_omega(u, -u, xi, eta, phi)
+        return t >= -_ZERO and v <= _ZERO, t, u, v
+    return False, 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def _LpRumLumRp(x, y, phi):
+    xi = x + math.sin(phi)
+    eta = y - 1.0 - math.cos(phi)
+    rho = (20.0 - xi * xi - eta * eta) / 16.0
+    if rho >= 0.0 and rho <= 1.0:
+        u = -math.acos(rho)
+        if u >= -HALF_PI:
+            t, v = _tau_omega(u, u, xi, eta, phi)
+            return t >= -_ZERO and v >= -_ZERO, t, u, v
+    return False, 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def _LpRmSmLm(x, y, phi):
+    xi = x - math.sin(phi)
+    eta = y - 1.0 + math.cos(phi)
+    rho = math.hypot(xi, eta)
+    theta = math.atan2(eta, xi)
+    if rho >= 2.0:
+        r = math.sqrt(rho * rho - 4.0)
+        u = 2.0 - r
+        t = _mod2pi(theta + math.atan2(r, -2.0))
+        v = _mod2pi(phi - HALF_PI - t)
+        return t >= -_ZERO and u <= _ZERO and v <= _ZERO, t, u, v
+    return False, 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def _LpRmSmRm(x, y, phi):
+    xi = x + math.sin(phi)
+    eta = y - 1.0 - math.cos(phi)
+    rho = math.hypot(-eta, xi)
+    theta = math.atan2(xi, -eta)
+    if rho >= 2.0:
+        t = theta
+        u = 2.0 - rho
+        v = _mod2pi(t + HALF_PI - phi)
+        return t >= -_ZERO and u <= _ZERO and v <= _ZERO, t, u, v
+    return False, 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def _LpRmSLmRp(x, y, phi):
+    xi = x + math.sin(phi)
+    eta = y - 1.0 - math.cos(phi)
+    rho = math.hypot(xi, eta)
+    if rho >= 2.0:
+        u = 4.0 - math.sqrt(rho * rho - 4.0)
+        if u <= _ZERO:
+            t = _mod2pi(math.atan2((4.0 - u) * xi - 2.0 * eta, -2.0 * xi + (u - 4.0) * eta))
+            v = _mod2pi(t - phi)
+            return t >= -_ZERO and v >= -_ZERO, t, u, v
+    return False, 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
+def _rs_family(fam, x, y, phi):
+    """Formula ``fam`` at ``(x, y, phi)``: ``(ok, word, s0, s1, s2, s3, s4)``."""
+    if fam == 0:
+        ok, t, u, v = _LpSpLp(x, y, phi)
+        return ok, 14, t, u, v, 0.0, 0.0
+    if fam == 1:
+        ok, t, u, v = _LpSpRp(x, y, phi)
+        return ok, 12, t, u, v, 0.0, 0.0
+    if fam == 2:
+        ok, t, u, v = _LpRmL(x, y, phi)
+        return ok, 0, t, u, v, 0.0, 0.0
+    if fam == 3:
+        ok, t, u, v = _LpRupLumRm(x, y, phi)
+        return ok, 2, t, u, -u, v, 0.0
+    if fam == 4:
+        ok, t, u, v = _LpRumLumRp(x, y, phi)
+        return ok, 2, t, u, u, v, 0.0
+    if fam == 5:
+        ok, t, u, v = _LpRmSmLm(x, y, phi)
+        return ok, 4, t, -HALF_PI, u, v, 0.0
+    if fam == 6:
+        ok, t, u, v = _LpRmSmRm(x, y, phi)
+        return ok, 8, t, -HALF_PI, u, v, 0.0
+    if fam == 7:
+        ok, t, u, v = _LpRmSLmRp(x, y, phi)
+        return ok, 16, t, -HALF_PI, u, -HALF_PI, v
+    # Families 8-10 are the "backwards" forms of 2, 5 and 6, read in reverse order.
+    if fam == 8:
+        ok, t, u, v = _LpRmL(x, y, phi)
+        return ok, 0, v, u, t, 0.0, 0.0
+    if fam == 9:
+        ok, t, u, v = _LpRmSmLm(x, y, phi)
+        return ok, 6, v, u, -HALF_PI, t, 0.0
+    ok, t, u, v = _LpRmSmRm(x, y, phi)
+    return ok, 10, v, u, -HALF_PI, t, 0.0
+
+
+@njit(cache=True)
+def reeds_shepp_best(x, y, phi):
+    """Shortest unit-radius Reeds-Shepp path from the origin heading 0 to ``(x, y, phi)``:
+    ``(length, word, s0, s1, s2, s3, s4)`` with the five signed segment lengths."""
+    best = np.inf
+    word = -1
+    b0 = b1 = b2 = b3 = b4 = 0.0
+    xb = x * math.cos(phi) + y * math.sin(phi)
+    yb = x * math.sin(phi) - y * math.cos(phi)
+    for fam in range(11):
+        bx = xb if fam >= 8 else x
+        by = yb if fam >= 8 else y
+        # The pose, its time-flip (-x, y, -phi), its reflection (x, -y, -phi) and both:
+        # a flip negates the lengths, a reflection swaps left and right (the next word).
+        for sym in range(4):
+            sx = -1.0 if sym == 1 or sym == 3 else 1.0
+            sy = -1.0 if sym >= 2 else 1.0
+            ok, w, s0, s1, s2, s3, s4 = _rs_family(fam, sx * bx, sy * by, sx * sy * phi)
+            if not ok:
+                continue
+            L = abs(s0) + abs(s1) + abs(s2) + abs(s3) + abs(s4)
+            if L < best:
+                best = L
+                word = w + (1 if sy < 0 else 0)
+                b0, b1, b2, b3, b4 = sx * s0, sx * s1, sx * s2, sx * s3, sx * s4
+    return best, word, b0, b1, b2, b3, b4
+
+
+N_CANDIDATES = 44  # 11 formulas times 4 symmetries
+
+
+@njit(cache=True)
+def reeds_shepp_candidate(x, y, phi, index):
+    """Candidate ``index`` (``0 <= index < N_CANDIDATES``) of :func:`reeds_shepp_best`'s search:
+    ``(ok, length, word, s0, s1, s2, s3, s4)``. Several can tie for the least length (mirror
+    images, for one): a caller that needs every shortest path goes through them all."""
+    fam = index // 4
+    sym = index % 4
+    if fam >= 8:
+        bx = x * math.cos(phi) + y * math.sin(phi)
+        by = x * math.sin(phi) - y * math.cos(phi)
+    else:
+        bx, by = x, y
+    sx = -1.0 if sym == 1 or sym == 3 else 1.0
+    sy = -1.0 if sym >= 2 else 1.0
+    ok, w, s0, s1, s2, s3, s4 = _rs_family(fam, sx * bx, sy * by, sx * sy * phi)
+    L = abs(s0) + abs(s1) + abs(s2) + abs(s3) + abs(s4)
+    return ok, L, w + (1 if sy < 0 else 0), sx * s0, sx * s1, sx * s2, sx * s3, sx * s4
+
+
+@njit(cache=True)
+def reeds_shepp_path(x, y, phi):
+    """:func:`reeds_shepp_best` as ``(length, word, segments)`` with the five segments an array."""
+    L, word, s0, s1, s2, s3, s4 = reeds_shepp_best(x, y, phi)
+    return L, word, np.array([s0, s1, s2, s3, s4])
+
+
+@njit(parallel=True, cache=True)
+def reeds_shepp_lengths(x, y, phi):
+    """Vectorised unit-radius Reeds-Shepp lengths from the origin to relative poses."""
+    n = x.shape[0]
+    out = np.empty(n)
+    for m in prange(n):
+        out[m] = reeds_shepp_best(x[m], y[m], phi[m])[0]
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Dubins paths of unit turning radius (forward only). Words LSL, RSR, LSR, RSL, RLR, LRL.
+# ---------------------------------------------------------------------------------------------
+
+DUBINS_WORDS = np.array(
+    [[1, 2, 1], [3, 2, 3], [1, 2, 3], [3, 2, 1], [3, 1, 3], [1, 3, 1]], dtype=np.int64
+)
+
+
+@njit(cache=True)
+def _m2p(x):
+    v = x - TWO_PI * float(int(x / TWO_PI))
+    return v + TWO_PI if v < 0 else v
+
+
+@njit(cache=True)
+def dubins_path(x, y, phi):
+    """Shortest unit-radius Dubins path from the origin heading 0 to ``(x, y, phi)``.
+
+    Returns ``(length, word, segments)`` with three non-negative segment lengths.
+    """
+    D = math.hypot(x, y)
+    th = _m2p(math.atan2(y, x)) if D > 0 else 0.0
+    a = _m2p(-th)
+    b = _m2p(phi - th)
+    d = D
+    sa, sb, ca, cb = math.sin(a), math.sin(b), math.cos(a), math.cos(b)
+    cab = math.cos(a - b)
+    best = np.inf
+    word = -1
+    seg = np.zeros(3)
+    for w in range(6):
+        ok = True
+        if w == 0:  # LSL
+            tmp = 2.0 + d * d - 2.0 * cab + 2.0 * d * (sa - sb)
+            if tmp < 0:
+                ok = False
+            else:
+                q0 = math.atan2(cb - ca, d + sa - sb)
+                t, p, q = _m2p(-a + q0), math.sqrt(tmp), _m2p(b - q0)
+        elif w == 1:  # RSR
+            tmp = 2.0 + d * d - 2.0 * cab + 2.0 * d * (sb - sa)
+            if tmp < 0:
+                ok = False
+            else:
+                q0 = math.atan2(ca - cb, d - sa + sb)
+                t, p, q = _m2p(a - q0), math.sqrt(tmp), _m2p(-b + q0)
+        elif w == 2:  # LSR
+            tmp = -2.0 + d * d + 2.0 * cab + 2.0 * d * (sa + sb)
+            if tmp < 0:
+                ok = False
+            else:
+                p = math.sqrt(tmp)
+                q0 = math.atan2(-ca - cb, d + sa + sb) - math.atan2(-2.0, p)
+                t, q = _m2p(-a + q0), _m2p(-b + q0)
+        elif w == 3:  # RSL
+            tmp = d * d - 2.0 + 2.0 * cab - 2.0 * d * (sa + sb)
+            if tmp < 0:
+                ok = False
+            else:
+                p = math.sqrt(tmp)
+                q0 = math.atan2(ca + cb, d - sa - sb) - math.atan2(2.0, p)
+                t, q = _m2p(a - q0), _m2p(b - q0)
+        elif w == 4:  # RLR
+            tmp = (6.0 - d * d + 2.0 * cab + 2.0 * d * (sa - sb)) / 8.0
+            if abs(tmp) > 1.0:
+                ok = False
+            else:
+                p = _m2p(TWO_PI - math.acos(tmp))
+                t = _m2p(a - math.atan2(ca - cb, d - sa + sb) + 0.5 * p)
+                q = _m2p(a - b - t + p)
+        else:  # LRL
+            tmp = (6.0 - d * d + 2.0 * cab + 2.0 * d * (sb - sa)) / 8.0
+            if abs(tmp) > 1.0:
+                ok = False
+            else:
+                p = _m2p(TWO_PI - math.acos(tmp))
+                t = _m2p(-a - math.atan2(ca - cb, d + sa - sb) + 0.5 * p)
+                q = _m2p(b - a - t + p)
+        if ok:
+            L = t + p + q
+            if L < best:
+                best = L
+                word = w
+                seg[0], seg[1], seg[2] = t, p, q
+    return best, word, seg
+
+
+@njit(parallel=True, cache=True)
+def dubins_lengths(x, y, phi):
+    """Vectorised unit-radius Dubins lengths from the origin to relative poses."""
+    n = x.shape[0]
+    out = np.empty(n)
+    for m in prange(n):
+        L, _, _ = dubins_path(x[m], y[m], phi[m])
+        out[m] = L
+    return out

@@ -1,0 +1,149 @@
+"""Exact values wherever they are proven: the free-space optimal path, when it is collision-free.
+
+With no obstacles the optimal time is the Reeds-Shepp (or Dubins) length of the rear-axle poses;
+obstacles only remove paths, so where the free-space optimal path from a node is collision-free
+(checked exactly, by conservative advancement, see :mod:`planners.geometry`) its length is the
+node's true time-to-go. Elsewhere it is a lower bound.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .geometry import first_contact, flow_pose
+from .reeds_shepp import DUBINS_WORDS, N_CANDIDATES, RS_WORDS, dubins_path, reeds_shepp_best, reeds_shepp_candidate
+
+@njit(cache=True)
+def _segment_clear(x, y, theta, letter, length, bounds, edges, footprint, radius, W, d, reach):
+    """Whether one segment (a letter and a signed unit-radius length) from the pose is
+    collision-free, and the pose where it ends."""
+    if letter == 0 or abs(length) < 1e-12:
+        return True, x, y, theta
+    v = 1.0 if length > 0 else -1.0
+    w = v * (1.0 if letter == 1 else (-1.0 if letter == 3 else 0.0))
+    duration = abs(length) / W
+    if first_contact(x, y, theta, v, w, duration, bounds, edges, footprint, radius, W, d, reach) < np.inf:
+        return False, x, y, theta
+    x, y, theta = flow_pose(x, y, theta, v, w, duration, W, d)
+    return True, x, y, theta
+
+
+@njit(cache=True)
+def _word_clear(x, y, theta, word, s0, s1, s2, s3, s4, bounds, edges, footprint, radius, W, d, reach):
+    """Whether the Reeds-Shepp path ``word`` with segment lengths ``s0..s4`` from the pose is
+    collision-free."""
+    ok, x, y, theta = _segment_clear(x, y, theta, RS_WORDS[word, 0], s0, bounds, edges, footprint, radius, W, d, reach)
+    if ok:
+        ok, x, y, theta = _segment_clear(x, y, theta, RS_WORDS[word, 1], s1, bounds, edges, footprint, radius, W, d, reach)
+    if ok:
+        ok, x, y, theta = _segment_clear(x, y, theta, RS_WORDS[word, 2], s2, bounds, edges, footprint, radius, W, d, reach)
+    if ok:
+        ok, x, y, theta = _segment_clear(x, y, theta, RS_WORDS[word, 3], s3, bounds, edges, footprint, radius, W, d, reach)
+    if ok:
+        ok, x, y, theta = _segment_clear(x, y, theta, RS_WORDS[word, 4], s4, bounds, edges, footprint, radius, W, d, reach)
+    return ok
+
+
+@njit(cache=True)
+def free_path_time(x, y, theta, gx, gy, gtheta, dubins, horizon, bounds, edges, footprint, radius, W, d, reach):
+    """The free-space optimal time from ``(x, y, theta)`` to the goal pose, and whether its path
+    is collision-free: checked exactly where the time is at most ``horizon``, else ``False``;
+    where the rear axles are farther apart than ``horizon`` the time is not computed (``inf``)."""
+    c, s = math.cos(theta), math.sin(theta)
+    rx, ry = x - d * c, y - d * s
+    grx, gry = gx - d * math.cos(gtheta), gy - d * math.sin(gtheta)
+    if math.hypot(grx - rx, gry - ry) > horizon:
+        return np.inf, False  # the rear axle alone needs longer than that (a bound, not the time)
+    px = (c * (grx - rx) + s * (gry - ry)) * W
+    py = (-s * (grx - rx) + c * (gry - ry)) * W
+    phi = gtheta - theta
+    if dubins:
+        L, word, seg = dubins_path(px, py, phi)
+        s0, s1, s2, s3, s4 = seg[0], seg[1], seg[2], 0.0, 0.0
+        letters = DUBINS_WORDS[word]
+        l0, l1, l2, l3, l4 = letters[0], letters[1], letters[2], 0, 0
+    else:
+        L, word, s0, s1, s2, s3, s4 = reeds_shepp_best(px, py, phi)
+        time = L / W
+        if not time <= horizon:
+            return time, False
+        if _word_clear(x, y, theta, word, s0, s1, s2, s3, s4, bounds, edges, footprint, radius, W, d, reach):
+            return time, True
+        # another shortest path (a mirror image, say) may be clear where this one is not
+        for index in range(N_CANDIDATES):
+            ok, Lc, wc, c0, c1, c2, c3, c4 = reeds_shepp_candidate(px, py, phi, index)
+            if ok and Lc <= L + 1e-9 and not (wc == word and c0 == s0 and c1 == s1 and c2 == s2 and c3 == s3):
+                if _word_clear(x, y, theta, wc, c0, c1, c2, c3, c4, bounds, edges, footprint, radius, W, d, reach):
+                    return time, True
+        return time, False
+    time = L / W
+    if not time <= horizon:
+        return time, False
+    ok, x, y, theta = _segment_clear(x, y, theta, l0, s0, bounds, edges, footprint, radius, W, d, reach)
+    if ok:
+        ok, x, y, theta = _segment_clear(x, y, theta, l1, s1, bounds, edges, footprint, radius, W, d, reach)
+    if ok:
+        ok, x, y, theta = _segment_clear(x, y, theta, l2, s2, bounds, edges, footprint, radius, W, d, reach)
+    if ok:
+        ok, x, y, theta = _segment_clear(x, y, theta, l3, s3, bounds, edges, footprint, radius, W, d, reach)
+    if ok:
+        ok, x, y, theta = _segment_clear(x, y, theta, l4, s4, bounds, edges, footprint, radius, W, d, reach)
+    return time, ok
+
+
+@njit(parallel=True, cache=True)
+def seed_clear_paths(u, fixed, xg, yg, theta, goal, horizon, exact, dubins, bounds, edges, footprint, radius, W, d, reach):
+    """At every node not ``fixed`` (laid out ``(theta, x, y)``) whose free-space optimal time to
+    the pose ``goal`` is at most ``horizon`` and whose path is collision-free: ``u`` becomes the
+    least of itself and that time, and ``fixed`` becomes ``exact`` (the time is the true value
+    for a point goal, an upper bound for a target set). Returns the number of such nodes."""
+    nt, nx, ny = u.shape
+    counts = np.zeros(nt * nx, np.int64)
+    for kk in prange(nt * nx):
+        k = kk // nx
+        i = kk % nx
+        for j in range(ny):
+            if fixed[k, i, j]:
+                continue
+            t, clear = free_path_time(xg[i], yg[j], theta[k], goal[0], goal[1], goal[2], dubins, horizon,
+                                      bounds, edges, footprint, radius, W, d, reach)
+            if clear:
+                if t < u[k, i, j]:
+                    u[k, i, j] = t
+                fixed[k, i, j] = exact
+                counts[kk] += 1
+    return counts.sum()
+
+
+def initial_values(problem, grid, mask: np.ndarray, u: np.ndarray, fixed: np.ndarray, horizon: float) -> int:
+    """Zero on the target set, and the exact free-space time wherever it is proven (a
+    collision-free free-space path, of at most ``horizon``); for a target set that time to the
+    set's centre is an upper bound, a start for the scheme rather than a fixed value.
+
+    ``u`` and ``fixed`` are laid out ``(theta, x, y)`` (views of either scheme's arrays),
+    ``mask`` ``(x, y, theta)``. Returns the number of nodes seeded from a free-space path.
+    """
+    goal, car = problem.goal, problem.car
+    x, y, theta = grid.x[:, None, None], grid.y[None, :, None], grid.theta[None, None, :]
+    target = np.nonzero((goal.contains(x, y, theta) & mask).transpose(2, 0, 1))
+    u[target] = 0.0
+    fixed[target] = True
+    seeded = 0
+    if horizon > 0:
+        g = problem.geometry
+        seeded = int(seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, goal.pose, float(horizon), goal.is_point,
+                                      car.controls == "dubins", *g.motion_args))
+    if not (u < 1e3).any():
+        # A point goal between nodes and nothing seeded: zero at its nearest node, as the paper does.
+        i, j, k = grid.nearest(goal.x, goal.y, goal.theta)
+        if not mask[i, j, k]:
+            raise ValueError(
+                f"the grid node nearest the goal ({goal.x}, {goal.y}, {goal.theta}) is inadmissible; "
+                "refine the grid or move the goal"
+            )
+        u[k, i, j] = 0.0
+        fixed[k, i, j] = True
+    return seeded

@@ -1,0 +1,317 @@
+"""The semi-Lagrangian scheme: ``u(s) = min_c [tau L_c + I[u](Phi_c(s, tau))]``.
+
+``Phi_c`` is the exact flow of control ``c`` (arcs, lines, turning in place), ``I`` trilinear
+interpolation, ``tau`` the time in which the fastest control moves ``tau_cells`` cells and
+``L_c`` the running cost. Monotone Gauss-Seidel passes, periodic in theta, in parallel over
+contiguous heading chunks (each reading its neighbour's edge slice as the neighbour writes it),
+min with the previous value: from a start above the solution every order and interleaving
+converges to the same values.
+
+Next to walls, a node none of whose stencils is wholly admissible interpolates over its
+admissible corners alone (where they carry at least half the weight), and such nodes are
+re-swept among themselves after every pass: they depend on each other in loops that a pass
+moves one step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from .grid import Grid
+from .interpolation import BIG, REACHABLE
+
+MIN_ADMISSIBLE_WEIGHT = 0.5  # feet next to walls, see _interpolate_admissible
+# At most this many re-sweeps of the slow nodes (see SemiLagrangian) after each pass.
+THIN_REPEATS = 50
+# The nodes a pass moved are re-swept among themselves once they are at most this share.
+SLOW_FRACTION = 0.02
+# Strict once the reached set grows by at most this share of the free nodes over CYCLE passes
+# (the aligned orders repeat every 4 passes).
+SETTLED_GROWTH = 1e-4
+CYCLE = 4
+ORDERS = [(si, sj, sk) for si in (1, -1) for sj in (1, -1) for sk in (1, -1)]
+
+
+@njit(parallel=True, cache=True, fastmath=False)
+def semi_lagrangian_sweep(u, fixed, cost, oi, oj, ok, wx, wy, wt, si, sj, sk, nchunks):
+    """``u(s) = min_c [cost_c + I[u](Phi_c(s, tau))]`` with trilinear ``I``, one pass.
+
+    The foot of the characteristic from node ``(k, i, j)`` under control ``c`` is the node offset
+    ``(ok, oi, oj)[k, c]`` plus the fractions ``(wt, wx, wy)[k, c]`` of a cell: the exact flow is
+    translation invariant, so these depend on the heading slice and the control only.
+    """
+    nt, nx, ny = u.shape
+    res = np.zeros(nchunks)
+    for ch in prange(nchunks):
+        k0 = ch * nt // nchunks
+        k1 = (ch + 1) * nt // nchunks
+        r = 0.0
+        for kk in range(k1 - k0):
+            k = k0 + kk if sk > 0 else k1 - 1 - kk
+            for ii in range(nx):
+                i = ii if si[k] > 0 else nx - 1 - ii
+                for jj in range(ny):
+                    j = jj if sj[k] > 0 else ny - 1 - jj
+                    if fixed[k, i, j]:
+                        continue
+                    old = u[k, i, j]
+                    best = _semi_lagrangian_node(u, fixed, cost, oi, oj, ok, wx, wy, wt, k, i, j)
+                    if best < old:
+                        u[k, i, j] = best
+                        diff = old - best if old < REACHABLE else np.inf
+                        if diff > r:
+                            r = diff
+        res[ch] = r
+    return res.max()
+
+
+@njit(cache=True, fastmath=False)
+def semi_lagrangian_nodes(u, fixed, cost, oi, oj, ok, wx, wy, wt, nodes, repeats, tol):
+    """The update of :func:`semi_lagrangian_sweep` on the nodes ``(k, i, j)`` of ``nodes`` only,
+    in turn, up to ``repeats`` times or until no value changes by more than ``tol``. Returns the
+    largest total change of a node. For nodes coupled tightly to each other, such as those next
+    to walls that interpolate over their admissible corners: a pass over all nodes moves such a
+    loop only one step."""
+    n = nodes.shape[0]
+    start = np.empty(n)
+    for q in range(n):
+        start[q] = u[nodes[q, 0], nodes[q, 1], nodes[q, 2]]
+    for rep in range(repeats):
+        r = 0.0
+        for qq in range(n):
+            q = qq if rep % 2 == 0 else n - 1 - qq  # there and back: loops settle both ways
+            k, i, j = nodes[q, 0], nodes[q, 1], nodes[q, 2]
+            old = u[k, i, j]
+            best = _semi_lagrangian_node(u, fixed, cost, oi, oj, ok, wx, wy, wt, k, i, j)
+            if best < old:
+                u[k, i, j] = best
+                r = max(r, old - best if old < REACHABLE else np.inf)
+        if r <= tol:
+            break
+    total = 0.0
+    for q in range(n):
+        new = u[nodes[q, 0], nodes[q, 1], nodes[q, 2]]
+        if new < start[q]:
+            total = max(total, start[q] - new if start[q] < REACHABLE else np.inf)
+    return total
+
+
+@njit(cache=True, fastmath=False, inline="always")  # inlined: a call per node costs 20% of a pass
+def _semi_lagrangian_node(u, fixed, cost, oi, oj, ok, wx, wy, wt, k, i, j):
+    """The least of ``u[k, i, j]`` and its semi-Lagrangian update."""
+    nt, nx, ny = u.shape
+    nc = oi.shape[1]
+    old = u[k, i, j]
+    full = BIG  # over the controls whose stencil is all reached
+    fallback = BIG
+    for c in range(nc):
+        a0 = i + oi[k, c]
+        b0 = j + oj[k, c]
+        fx = wx[k, c]
+        fy = wy[k, c]
+        a1 = a0 + 1 if fx > 0.0 else a0
+        b1 = b0 + 1 if fy > 0.0 else b0
+        if a0 < 0 or a1 >= nx or b0 < 0 or b1 >= ny:
+            continue
+        t0 = k + ok[k, c]
+        t0 = t0 % nt
+        t1 = t0 + 1
+        if t1 == nt:
+            t1 = 0
+        ft = wt[k, c]
+        g0 = (1.0 - fx) * ((1.0 - fy) * u[t0, a0, b0] + fy * u[t0, a0, b1]) + fx * (
+            (1.0 - fy) * u[t0, a1, b0] + fy * u[t0, a1, b1]
+        )
+        g1 = (1.0 - fx) * ((1.0 - fy) * u[t1, a0, b0] + fy * u[t1, a0, b1]) + fx * (
+            (1.0 - fy) * u[t1, a1, b0] + fy * u[t1, a1, b1]
+        )
+        val = cost[c] + (1.0 - ft) * g0 + ft * g1
+        if val < REACHABLE:
+            full = min(full, val)
+        elif full >= REACHABLE:
+            # a corner with positive weight is unreached or inadmissible
+            fallback = min(fallback, cost[c] + _interpolate_admissible(u, fixed, t0, t1, a0, a1, b0, b1, fx, fy, ft))
+    # Where no control has a whole stencil of reached nodes (a front thinner than the stencil,
+    # next to walls), the admissible corners alone.
+    return min(old, full if full < REACHABLE else fallback)
+
+
+@njit(cache=True, fastmath=False)
+def thin_stencil_nodes(inadmissible, oi, oj, ok, wx, wy, wt):
+    """Admissible nodes no control of which has a whole stencil of admissible corners inside
+    the grid: those that update from their admissible corners alone."""
+    nt, nx, ny = inadmissible.shape
+    nc = oi.shape[1]
+    out = np.zeros(inadmissible.shape, dtype=np.bool_)
+    for k in range(nt):
+        for i in range(nx):
+            for j in range(ny):
+                if inadmissible[k, i, j]:
+                    continue
+                thin = True
+                for c in range(nc):
+                    a0 = i + oi[k, c]
+                    b0 = j + oj[k, c]
+                    a1 = a0 + 1 if wx[k, c] > 0.0 else a0
+                    b1 = b0 + 1 if wy[k, c] > 0.0 else b0
+                    if a0 < 0 or a1 >= nx or b0 < 0 or b1 >= ny:
+                        continue
+                    t0 = (k + ok[k, c]) % nt
+                    t1 = t0 + 1 if wt[k, c] > 0.0 else t0
+                    t1 = 0 if t1 == nt else t1
+                    if not (inadmissible[t0, a0, b0] or inadmissible[t0, a0, b1] or inadmissible[t0, a1, b0]
+                            or inadmissible[t0, a1, b1] or inadmissible[t1, a0, b0] or inadmissible[t1, a0, b1]
+                            or inadmissible[t1, a1, b0] or inadmissible[t1, a1, b1]):
+                        thin = False
+                        break
+                out[k, i, j] = thin
+    return out
+
+
+@njit(cache=True)
+def _interpolate_admissible(u, fixed, t0, t1, a0, a1, b0, b1, fx, fy, ft):
+    """Trilinear interpolation over the admissible corners only, renormalised, where they carry
+    at least ``MIN_ADMISSIBLE_WEIGHT`` (the foot is nearer free space than the obstacle); ``BIG``
+    otherwise, and wherever an admissible corner is still unreached. Next to a wall the foot of a
+    characteristic lies in free space while a corner lies inside the configuration-space
+    obstacle; without this a front thinner than a cell could not advance and values next to
+    walls would be pessimistic."""
+    total = 0.0
+    weight = 0.0
+    for q in range(8):
+        w = (fx if q & 1 else 1.0 - fx) * (fy if q & 2 else 1.0 - fy) * (ft if q & 4 else 1.0 - ft)
+        if w == 0.0:
+            continue
+        t = t1 if q & 4 else t0
+        a = a1 if q & 1 else a0
+        b = b1 if q & 2 else b0
+        v = u[t, a, b]
+        if v >= REACHABLE:
+            if not fixed[t, a, b]:
+                return BIG  # admissible but unreached
+            continue  # inadmissible
+        total += w * v
+        weight += w
+    if weight < MIN_ADMISSIBLE_WEIGHT:
+        return BIG
+    return total / weight
+
+
+
+def sweep_orders(grid: Grid, n: int, aligned: bool = True) -> tuple[np.ndarray, np.ndarray, int]:
+    """The i- and j-directions for each heading slice and the k-direction of pass ``n``.
+
+    ``aligned``: each slice is swept from where a car with that heading drives towards to where
+    it comes from, forwards on even passes and in reverse on odd ones, so that every node's
+    upwind neighbours come first in every other pass instead of one pass in eight (the fixed
+    point is the same: any order is a Gauss-Seidel pass of the same monotone scheme). Otherwise
+    the 8 classic orders, the same for all slices.
+    """
+    nt = grid.shape[2]
+    if not aligned:
+        si, sj, sk = ORDERS[n % 8]
+        return np.full(nt, si, np.int64), np.full(nt, sj, np.int64), sk
+    sv = 1.0 if n % 2 == 0 else -1.0
+    th = grid.theta
+    si = np.where(sv * np.cos(th) > 0, -1, 1).astype(np.int64)
+    sj = np.where(sv * np.sin(th) > 0, -1, 1).astype(np.int64)
+    sk = 1 if (n // 2) % 2 == 0 else -1
+    return si, sj, sk
+
+
+def feet(car, grid: Grid, tau: float):
+    """Where each control's characteristic from a node of each heading slice ends after ``tau``:
+    node offsets ``oi, oj, ok`` and cell fractions ``wx, wy, wt``, each ``(nt, n_controls)``. The
+    exact flow is translation invariant, so these depend on the slice and the control only."""
+    dx, dy, dt = grid.spacing
+    nt = grid.shape[2]
+    states = np.stack([np.zeros(nt), np.zeros(nt), grid.theta], axis=-1)
+    ends = car.flow(states[:, None, :], car.control_set[None, :, :], tau)  # (nt, nc, 3)
+    fi = ends[..., 0] / dx
+    fj = ends[..., 1] / dy
+    fk = (ends[..., 2] - grid.theta[:, None]) / dt
+    oi, oj, ok = (np.floor(f).astype(np.int64) for f in (fi, fj, fk))
+    wx, wy, wt = fi - oi, fj - oj, fk - ok
+    # Round off fractions within 1e-9 of a node so exact hits read one node, not two.
+    for w, o in ((wx, oi), (wy, oj), (wt, ok)):
+        hi = w > 1 - 1e-9
+        o[hi] += 1
+        w[hi] = 0.0
+        w[w < 1e-9] = 0.0
+    return oi, oj, ok, wx, wy, wt
+
+
+class SemiLagrangian:
+    """The scheme's state for one solve: values and fixed nodes laid out ``(theta, x, y)``.
+
+    Admissible nodes start at ``large`` (see :mod:`planners.solver`). A stencil that reaches a
+    node still at the large number gives a mixture of it, which falls towards a time only as
+    fast as loops of such nodes (next to walls and in passages a few cells wide, where stencils
+    lean on each other) pass it round. So the solve has two phases. Until the set of nodes below
+    ``unreachable`` grows by less than ``SETTLED_GROWTH`` of the free nodes over a cycle of
+    ``CYCLE`` passes, a pass is only a pass. From then on (strict) what is still above becomes
+    ``BIG``, so that slowly falling mixtures neither hold up the solve nor end up looking like
+    times, and the residual decides the stop; after each strict pass the nodes with no whole
+    admissible stencil and, once they are few (``SLOW_FRACTION``), those the pass still moved are
+    re-swept among themselves up to ``THIN_REPEATS`` times. The switch depends on how the front
+    grows, never on a pass limit.
+    """
+
+    name = "semi_lagrangian"
+
+    def __init__(self, car, grid: Grid, mask: np.ndarray, cost_rate: np.ndarray, tau_cells: float,
+                 aligned: bool, threads: int, tol: float, large: float, unreachable: float):
+        dx, dy, dt = grid.spacing
+        self.grid = grid
+        self.tau = tau_cells / max(1.0 / min(dx, dy), car.W / dt)
+        self.cost = self.tau * cost_rate
+        self.tables = feet(car, grid, self.tau)
+        self.aligned = aligned
+        self.threads = threads
+        self.tol = tol
+        self.unreachable = unreachable
+        inadmissible = np.ascontiguousarray(~mask.transpose(2, 0, 1))
+        self.fixed = inadmissible.copy()
+        self.u = np.where(inadmissible, BIG, large)
+        self.thin_mask = thin_stencil_nodes(inadmissible, *self.tables)
+        self.strict_from: int | None = None
+        self._reached: list[int] = []
+
+    def node_views(self) -> tuple[np.ndarray, np.ndarray]:
+        """``u`` and ``fixed`` laid out ``(theta, x, y)`` (the layout seeding writes in)."""
+        return self.u, self.fixed
+
+    def start(self) -> None:
+        """Call once the initial values are in."""
+        self.thin_mask &= ~self.fixed
+        self.free_nodes = int((~self.fixed).sum())
+        self.node_updates = 0
+
+    def sweep(self, n: int) -> tuple[float, bool]:
+        """Pass ``n``: its sup-norm change, and whether it may end the solve."""
+        order = sweep_orders(self.grid, n, self.aligned)
+        self.node_updates += self.free_nodes
+        if self.strict_from is None:
+            r = semi_lagrangian_sweep(self.u, self.fixed, self.cost, *self.tables, *order, self.threads)
+            self._reached.append(int(np.count_nonzero(self.u < self.unreachable)))
+            if len(self._reached) > CYCLE and self._reached[-1] - self._reached[-1 - CYCLE] <= SETTLED_GROWTH * self.free_nodes:
+                self.u[self.u >= self.unreachable] = BIG
+                self.strict_from = n + 1
+            return r, False
+        before = self.u.copy()
+        r = semi_lagrangian_sweep(self.u, self.fixed, self.cost, *self.tables, *order, self.threads)
+        # the nodes still moving, once they are few: loops of nodes leaning on each other
+        moving = before - self.u > self.tol
+        few = np.count_nonzero(moving) <= SLOW_FRACTION * self.free_nodes
+        slow = np.argwhere(self.thin_mask | moving if few else self.thin_mask)
+        if len(slow):
+            self.node_updates += THIN_REPEATS * len(slow)
+            r = max(r, semi_lagrangian_nodes(self.u, self.fixed, self.cost, *self.tables, slow, THIN_REPEATS, self.tol))
+        return r, True
+
+    def theta_major(self) -> np.ndarray:
+        """The values laid out ``(theta, x, y)``, ``inf`` where unreachable."""
+        u = self.u
+        u[u >= self.unreachable] = np.inf
+        return u

@@ -1,0 +1,54 @@
+"""What a solve did: its scheme and parameters, passes, residuals and timings."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class SolveInfo:
+    """What a solve did.
+
+    ``seed_horizon``: free-space times up to this were checked for a collision-free path and,
+    where clear, taken as exact; ``seeded``: how many nodes that gave. ``strict_from``: the pass
+    from which the semi-Lagrangian scheme was strict (see :class:`planners.semi_lagrangian.SemiLagrangian`).
+    """
+
+    scheme: str
+    tol: float
+    iterations: int
+    converged: bool
+    residuals: tuple[float, ...]
+    seconds: float
+    mask_seconds: float
+    threads: int
+    seed_horizon: float
+    tau: float
+    node_updates: int = 0
+    seeded: int = 0
+    seed_seconds: float = 0.0
+    strict_from: int | None = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def ns_per_node_update(self) -> float:
+        return 1e9 * (self.seconds - self.mask_seconds - self.seed_seconds) / max(self.node_updates, 1)
+
+    def to_dict(self) -> dict:
+        return {
+            "scheme": self.scheme,
+            "tol": self.tol,
+            "iterations": self.iterations,
+            "converged": self.converged,
+            "residuals": list(self.residuals),
+            "seconds": self.seconds,
+            "mask_seconds": self.mask_seconds,
+            "threads": self.threads,
+            "seed_horizon": self.seed_horizon,
+            "tau": self.tau,
+            "node_updates": self.node_updates,
+            "seeded": self.seeded,
+            "seed_seconds": self.seed_seconds,
+            "strict_from": self.strict_from,
+            "extra": dict(self.extra),
+        }

@@ -1,0 +1,138 @@
+"""Independent upper bounds on the time-to-go: OMPL's asymptotically optimal planners over
+rear-axle Reeds-Shepp states.
+
+Any collision-free Reeds-Shepp path of the rear axle (turning radius ``1 / W``) is a feasible
+motion of the box car at unit speed, so its length bounds the optimal time from above; the
+free-space time bounds it from below. Each query runs in a process of its own that is killed
+past its time (OMPL's AORRTC can overrun its limit), the found path is simplified, and then
+checked again every ``check_step`` (1 mm) of OMPL's own interpolation with the footprint.
+Needs the ``ompl`` package (``pip install hjcar[test]``).
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+from dataclasses import dataclass
+
+import numpy as np
+
+from .geometry import CONTACT, clearance
+from .goal import Goal
+from .problem import Problem
+
+PLANNERS = ("AORRTC", "BITstar", "RRTstar")
+
+
+@dataclass(frozen=True)
+class PlannedPath:
+    """A collision-free path found by OMPL: its length (time at unit speed) and centre poses
+    every ``check_step`` of it (``(n, 3)``); ``length = inf`` and no states where none was found."""
+
+    length: float
+    states: np.ndarray
+    planner: str
+
+
+def goal_states(goal: Goal, n_ring: int = 8) -> np.ndarray:
+    """Poses of the goal set for OMPL to aim at (the pose itself for a point goal): its centre
+    and a ring just inside its radius, at the extreme and middle headings."""
+    return goal.samples(n_ring=n_ring, shrink=0.95)
+
+
+def _plan(problem: Problem, start, time_limit: float, planner: str, check_step: float, seed: int | None) -> tuple[float, np.ndarray]:
+    import ompl.base as ob
+    import ompl.geometric as og
+    import ompl.util as ou
+
+    ou.setLogLevel(ou.LOG_NONE)
+    if seed is not None:
+        ou.RNG.setSeed(int(seed))
+    car = problem.car
+    space = ob.ReedsSheppStateSpace(1.0 / car.W)
+    x0, x1, y0, y1 = problem.workspace.bounds
+    bounds = ob.RealVectorBounds(2)
+    bounds.setLow(0, x0 - car.d)
+    bounds.setHigh(0, x1 + car.d)
+    bounds.setLow(1, y0 - car.d)
+    bounds.setHigh(1, y1 + car.d)
+    space.setBounds(bounds)
+    ss = og.SimpleSetup(space)
+
+    def centre(state):
+        th = state.getYaw()
+        return state.getX() + car.d * math.cos(th), state.getY() + car.d * math.sin(th), th
+
+    args = problem.geometry.args
+
+    def valid(state):
+        return clearance(*centre(state), *args) > CONTACT
+
+    ss.setStateValidityChecker(valid)
+    si = ss.getSpaceInformation()
+    # OMPL checks motions at this fraction of the space's extent: about 2 mm here
+    si.setStateValidityCheckingResolution(0.002 / space.getMaximumExtent())
+
+    def rear(pose):
+        s = space.allocState()
+        rx, ry = car.rear_axle(pose[0], pose[1], pose[2])
+        s.setX(float(rx))
+        s.setY(float(ry))
+        s.setYaw(float(pose[2]))
+        return s
+
+    ss.setStartState(rear(start))
+    goals = ob.GoalStates(si)
+    for pose in goal_states(problem.goal):
+        if problem.admissible(*pose):
+            goals.addState(rear(pose))
+    ss.setGoal(goals)
+    ss.setOptimizationObjective(ob.PathLengthOptimizationObjective(si))
+    ss.setPlanner(getattr(og, planner)(si))
+    solved = ss.solve(float(time_limit))
+    if not solved or not ss.haveExactSolutionPath():
+        return math.inf, np.zeros((0, 3))
+    ss.simplifySolution(1.0)
+    path = ss.getSolutionPath()
+    length = float(path.length())
+    path.interpolate(max(2, int(math.ceil(length / check_step)) + 1))
+    states = np.array([centre(path.getState(n)) for n in range(path.getStateCount())])
+    return length, states
+
+
+def _worker(queue, problem, start, time_limit, planner, check_step, seed):
+    try:
+        queue.put(_plan(problem, start, time_limit, planner, check_step, seed))
+    except Exception as err:  # reported to the parent, which raises it
+        queue.put(err)
+
+
+def best_path(problem: Problem, start, time_limit: float = 2.0, planner: str = "AORRTC",
+              check_step: float = 0.001, seed: int | None = 0, kill_after: float | None = None) -> PlannedPath:
+    """The shortest collision-free path OMPL's ``planner`` finds from ``start`` (a centre pose)
+    to the goal set within ``time_limit`` seconds, checked every ``check_step`` of its length.
+
+    The query runs in a fresh process, killed after ``kill_after`` (default twice the limit
+    plus 10 s); a killed query, or a path that fails the dense check, counts as none found.
+    """
+    if planner not in PLANNERS:
+        raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
+    ctx = mp.get_context("forkserver")  # a fresh, single-threaded process to fork from
+    ctx.set_forkserver_preload(["planners", "ompl.geometric"])
+    queue = ctx.Queue()
+    proc = ctx.Process(target=_worker, args=(queue, problem, np.asarray(start, float), time_limit, planner, check_step, seed))
+    proc.start()
+    try:
+        result = queue.get(timeout=2 * time_limit + 10 if kill_after is None else kill_after)
+    except Exception:
+        result = (math.inf, np.zeros((0, 3)))
+    finally:
+        if proc.is_alive():
+            proc.kill()
+        proc.join()
+    if isinstance(result, Exception):
+        raise result
+    length, states = result
+    if np.isfinite(length) and (problem.collides(states[:, 0], states[:, 1], states[:, 2]).any()):
+        length, states = math.inf, np.zeros((0, 3))
+    return PlannedPath(length=length, states=states, planner=planner)
