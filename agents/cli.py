@@ -1,4 +1,4 @@
-"""The ``hjcar`` command line: ``hjcar solve``, ``hjcar rollout``, ``hjcar evaluate``."""
+"""The ``hjcar`` command line: ``hjcar solve``, ``hjcar rollout``, ``hjcar evaluate``, ``hjcar cache``."""
 
 from __future__ import annotations
 
@@ -94,6 +94,33 @@ def _figures(args) -> int:
     return 0
 
 
+def _cache(args) -> int:
+    from hjenv.cache import cache_dir, cache_entries, prune_cache
+
+    directory = cache_dir()
+    if args.action == "list":
+        entries = cache_entries(directory)
+        print(f"{directory}: {len(entries)} value functions, {sum(e['bytes'] for e in entries) / 2**20:.1f} MiB")
+        for e in entries:
+            state = "current" if e["current"] and e["valid"] else ("damaged" if not e["valid"] else f"stale (solver version {e['solver_version']})")
+            shape = "x".join(map(str, e.get("grid", ()))) or "?"
+            print(f"  {e['path'].name}  {e['bytes'] / 2**20:7.1f} MiB  grid {shape:>12}  {state}")
+        return 0
+    removed = prune_cache(directory, everything=args.action == "clear")
+    print(f"removed {len(removed)} files from {directory}")
+    return 0
+
+
+def _grid_shape(text: str) -> tuple[int, int, int]:
+    try:
+        shape = tuple(int(v) for v in text.lower().split("x"))
+    except ValueError:
+        shape = ()
+    if len(shape) != 3 or min(shape[:2]) < 3 or shape[2] < 4:
+        raise argparse.ArgumentTypeError(f"expected NXxNYxNT with NX, NY >= 3 and NT >= 4, e.g. 101x101x72, got {text!r}")
+    return shape
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["bench"]:  # its own parser: python -m agents.benchmark --help
@@ -103,15 +130,22 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="hjcar", description="Time-optimal car paths by HJB sweeping.")
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("bench", help="RL baselines against the optimum (hjcar bench --help)", add_help=False)
-    p = sub.add_parser("solve", help="solve a built-in scenario and print a summary")
-    p.add_argument("--scenario", default="free", help="free, obstacles, parallel_parking, narrow_spot (default free)")
-    p.add_argument("--scheme", default="semi_lagrangian", choices=["semi_lagrangian", "paper"])
-    p.add_argument("--grid", type=lambda s: tuple(int(v) for v in s.split("x")), default=None, help="e.g. 101x101x72")
-    p.add_argument("--controls", default="box", choices=["box", "reeds_shepp", "dubins"])
-    p.add_argument("--tol", type=float, default=1e-6)
+    from hjenv.scenarios import SCENARIOS
+
+    p = sub.add_parser("solve", help="solve a built-in scenario and print a summary",
+                       formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    p.add_argument("--scenario", default="free", choices=sorted(SCENARIOS), help="the built-in scenario")
+    p.add_argument("--scheme", default="semi_lagrangian", choices=["semi_lagrangian", "paper"], help="the numerical scheme")
+    p.add_argument("--grid", type=_grid_shape, default=None, help="NXxNYxNT, e.g. 101x101x72 (default: the scenario's)")
+    p.add_argument("--controls", default="box", choices=["box", "reeds_shepp", "dubins"], help="the car's control set")
+    p.add_argument("--tol", type=float, default=1e-6, help="stop when a pass changes no value by more than this")
     p.add_argument("--out", type=Path, default=None, help="where to write the value function (default SCENARIO.npz here)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=_solve)
+
+    p = sub.add_parser("cache", help="list the cached value functions, or remove stale or all of them")
+    p.add_argument("action", choices=["list", "prune", "clear"], help="list; prune: remove stale and damaged files; clear: remove all")
+    p.set_defaults(func=_cache)
 
     p = sub.add_parser("figures", help="regenerate the paper's figures from the solver")
     p.add_argument("--out", type=Path, default=Path("figures"))

@@ -16,6 +16,11 @@ from numba import njit, prange
 from .geometry import first_contact, flow_pose
 from .reeds_shepp import DUBINS_WORDS, N_CANDIDATES, RS_WORDS, dubins_path, reeds_shepp_best, reeds_shepp_candidate
 
+# For a goal set: nodes whose free-space time to one of the set's sampled poses is at most this
+# are seeded from the quickest clear path to any of them (an upper bound within the sampling).
+SET_HORIZON = 0.2
+SET_RING = 8  # sampled positions on the edge of the set, each at the least, middle and greatest heading
+
 @njit(cache=True)
 def _segment_clear(x, y, theta, letter, length, bounds, edges, footprint, radius, W, d, reach):
     """Whether one segment (a letter and a signed unit-radius length) from the pose is
@@ -95,11 +100,12 @@ def free_path_time(x, y, theta, gx, gy, gtheta, dubins, horizon, bounds, edges, 
 
 
 @njit(parallel=True, cache=True)
-def seed_clear_paths(u, fixed, xg, yg, theta, goal, horizon, exact, dubins, bounds, edges, footprint, radius, W, d, reach):
-    """At every node not ``fixed`` (laid out ``(theta, x, y)``) whose free-space optimal time to
-    the pose ``goal`` is at most ``horizon`` and whose path is collision-free: ``u`` becomes the
-    least of itself and that time, and ``fixed`` becomes ``exact`` (the time is the true value
-    for a point goal, an upper bound for a target set). Returns the number of such nodes."""
+def seed_clear_paths(u, fixed, xg, yg, theta, targets, horizon, exact, dubins, bounds, edges, footprint, radius, W, d, reach):
+    """At every node not ``fixed`` (laid out ``(theta, x, y)``): the least free-space optimal
+    time to a pose of ``targets`` (``(n, 3)``) that is at most ``horizon`` and whose path is
+    collision-free. ``u`` becomes the least of itself and that time, and ``fixed`` becomes
+    ``exact`` (the time is the true value for a point goal, an upper bound for a target set).
+    Returns the number of such nodes."""
     nt, nx, ny = u.shape
     counts = np.zeros(nt * nx, np.int64)
     for kk in prange(nt * nx):
@@ -108,11 +114,15 @@ def seed_clear_paths(u, fixed, xg, yg, theta, goal, horizon, exact, dubins, boun
         for j in range(ny):
             if fixed[k, i, j]:
                 continue
-            t, clear = free_path_time(xg[i], yg[j], theta[k], goal[0], goal[1], goal[2], dubins, horizon,
-                                      bounds, edges, footprint, radius, W, d, reach)
-            if clear:
-                if t < u[k, i, j]:
-                    u[k, i, j] = t
+            best = np.inf
+            for q in range(targets.shape[0]):
+                t, clear = free_path_time(xg[i], yg[j], theta[k], targets[q, 0], targets[q, 1], targets[q, 2], dubins,
+                                          min(horizon, best), bounds, edges, footprint, radius, W, d, reach)
+                if clear and t < best:
+                    best = t
+            if best < np.inf:
+                if best < u[k, i, j]:
+                    u[k, i, j] = best
                 fixed[k, i, j] = exact
                 counts[kk] += 1
     return counts.sum()
@@ -134,8 +144,15 @@ def initial_values(problem, grid, mask: np.ndarray, u: np.ndarray, fixed: np.nda
     seeded = 0
     if horizon > 0:
         g = problem.geometry
-        seeded = int(seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, goal.pose, float(horizon), goal.is_point,
-                                      car.controls == "dubins", *g.motion_args))
+        dubins = car.controls == "dubins"
+        if not goal.is_point:
+            # Near the set, the quickest clear path to any of its sampled poses, kept fixed: left
+            # to the scheme, feet between the set's nodes (zero) and those outside it would
+            # interpolate across its edge and enter it up to a cell early.
+            seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, goal.samples(n_ring=SET_RING, shrink=0.999), min(float(horizon), SET_HORIZON),
+                             True, dubins, *g.motion_args)
+        seeded = int(seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, goal.pose[None, :], float(horizon), goal.is_point,
+                                      dubins, *g.motion_args))
     if not (u < 1e3).any():
         # A point goal between nodes and nothing seeded: zero at its nearest node, as the paper does.
         i, j, k = grid.nearest(goal.x, goal.y, goal.theta)

@@ -34,7 +34,7 @@ class PlannedPath:
     planner: str
 
 
-def goal_states(goal: Goal, n_ring: int = 8) -> np.ndarray:
+def goal_states(goal: Goal, n_ring: int = 32) -> np.ndarray:
     """Poses of the goal set for OMPL to aim at (the pose itself for a point goal): its centre
     and a ring just inside its radius, at the extreme and middle headings."""
     return goal.samples(n_ring=n_ring, shrink=0.95)

@@ -15,6 +15,7 @@ from planners import free_space_time
 EASY = dict(grid_shape=(61, 61, 48), position_tol=0.1, heading_tol=0.5)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "env_id, scenario",
     [("HJCarFree-v0", "free"), ("HJCar-v0", "obstacles"), ("HJCarParallelParking-v0", "parallel_parking"), ("HJCarNarrowSpot-v0", "narrow_spot")],
@@ -32,6 +33,7 @@ def test_expert_reaches_the_goal_from_the_paper_starts(env_id, scenario):
             assert e.time / free_space_time(base.car, np.array(start), base.goal.pose) < 1.03
 
 
+@pytest.mark.slow
 def test_expert_on_random_starts_never_collides():
     env = gym.make("HJCar-v0")
     stats, _ = evaluate(HJExpert(env), env, n_episodes=30, seed=500, progress=False)

@@ -8,6 +8,7 @@ import pytest
 from agents.benchmark import METHODS, load_hyperparams, main, plan
 
 
+@pytest.mark.slow
 def test_quick_benchmark_runs_end_to_end(tmp_path):
     pytest.importorskip("sb3_contrib")
     assert main(["--quick", "--out", str(tmp_path), "--jobs", "2"]) == 0

@@ -45,6 +45,7 @@ def test_energy_weight_zero_with_the_finer_controls_is_the_time_optimal_value(fr
     assert np.abs(fine.values[both] - free_vf.values[both]).mean() < 2e-3
 
 
+@pytest.mark.slow
 def test_energy_trade_off_drives_slower_and_cheaper():
     goal = Goal(*GOAL, position_tol=0.02, heading_tol=0.1)
     grid = Grid((81, 81, 48))

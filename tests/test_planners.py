@@ -238,6 +238,7 @@ def test_result_does_not_depend_on_thread_count(car, scheme):
     np.testing.assert_allclose(one.values[finite], two.values[finite], atol=1e-5)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("scenario_name", ["free", "parallel_parking"])
 def test_paper_scheme_values_do_not_depend_on_the_sweep_order(car, scenario_name, monkeypatch):
     """Every Gauss-Seidel order of the paper's monotone scheme, started from its large number,
@@ -340,6 +341,7 @@ def test_target_set_is_zero_inside_and_below_point_goal(car):
 
 
 # -- value function ----------------------------------------------------------------------------
+@pytest.mark.slow
 def test_rollouts_reach_the_goal_near_the_optimal_time(free_vf, car):
     starts = interior_starts(np.random.default_rng(11), 12, car, min_time=0.5)
     ratios = []
