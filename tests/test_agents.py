@@ -99,6 +99,7 @@ def test_minari_dataset_round_trip():
         np.testing.assert_array_equal(e.actions, episodes.actions[start : start + len(e.actions)])
 
 
+@pytest.mark.slow
 def test_behaviour_cloning_beats_random_by_a_wide_margin():
     env = gym.make("HJCarFree-v0", **EASY)
     policy = behaviour_cloning("HJCarFree-v0", n_episodes=40, epochs=30, seed=0, env_kwargs=EASY)

@@ -141,3 +141,23 @@ def test_warnings_are_not_raised_by_a_good_solve():
     with warnings.catch_warnings():
         warnings.simplefilter("error", UnconvergedWarning)
         solve(Car(), Grid((31, 31, 16)), quiet=True)
+
+
+def test_concurrent_first_use_of_one_key_ends_with_one_valid_file(tmp_path):
+    """Two processes ask for the same value function at once: the file lock lets one solve and
+    the other wait and load."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; from hjenv.cache import cached_value_function; from planners import Car, Goal, Grid, Workspace; "
+        "vf = cached_value_function(Car(), Grid((41, 41, 24)), Goal(0.5, 0.5, 0.0, 0.05, 0.2), Workspace(), "
+        "directory=sys.argv[1], quiet=True); print('solved' if not vf.memory_mapped else 'mapped', vf.info.seconds)"
+    )
+    procs = [subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE, text=True) for _ in range(2)]
+    outs = [p.communicate(timeout=300)[0] for p in procs]
+    assert all(p.returncode == 0 for p in procs), outs
+    files = list(tmp_path.glob("vf-*.npz"))
+    assert len(files) == 1 and ValueFunction.load(files[0]).info.converged
+    seconds = sorted(float(o.split()[-1]) for o in outs)
+    assert seconds[0] == seconds[1]  # both hold the one solve's record: nobody solved twice
