@@ -102,7 +102,7 @@ class Problem:
         """Boolean array of ``grid.shape``: node ``(i, j, k)`` is admissible."""
         grid.check_memory()
         out = geometry.admissible_slices(grid.x, grid.y, grid.theta, *self._geometry.args)
-        return out.transpose(1, 2, 0)
+        return np.ascontiguousarray(out.transpose(1, 2, 0))  # C order: the paper scheme sweeps theta innermost
 
     # -- the goal ----------------------------------------------------------------------------
     def reached(self, x, y, theta):

@@ -161,3 +161,28 @@ def test_concurrent_first_use_of_one_key_ends_with_one_valid_file(tmp_path):
     assert len(files) == 1 and ValueFunction.load(files[0]).info.converged
     seconds = sorted(float(o.split()[-1]) for o in outs)
     assert seconds[0] == seconds[1]  # both hold the one solve's record: nobody solved twice
+
+
+def test_cache_command_lists_and_prunes_stale_and_damaged_files(tmp_path, monkeypatch, capsys):
+    import json as _json
+
+    from agents.cli import main
+    from hjenv import cache
+    from planners import Goal, Workspace
+
+    monkeypatch.setenv("HJCAR_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(cache, "_LOADED", {})
+    vf = cache.cached_value_function(Car(), Grid((31, 31, 16)), Goal(0.5, 0.5, 0.0, 0.05, 0.2), Workspace(), quiet=True)
+    good = next(tmp_path.glob("vf-*.npz"))
+    stale = tmp_path / "vf-stale.npz"
+    meta = vf.metadata()
+    meta["solver_version"] = 1
+    np.savez(stale, values=np.ascontiguousarray(vf.theta_major), meta=np.array(_json.dumps(meta)))
+    (tmp_path / "vf-damaged.npz").write_bytes(b"not a zip")
+    assert main(["cache", "list"]) == 0
+    out = capsys.readouterr().out
+    assert "3 value functions" in out and "stale (solver version 1)" in out and "damaged" in out and "current" in out
+    assert main(["cache", "prune"]) == 0
+    assert sorted(p.name for p in tmp_path.glob("vf-*.npz")) == [good.name]
+    assert main(["cache", "clear"]) == 0
+    assert not list(tmp_path.glob("vf-*.npz"))
