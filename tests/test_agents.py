@@ -67,6 +67,7 @@ def test_expert_in_the_goal_conditioned_env():
         assert e.success and not e.collision
 
 
+@pytest.mark.slow
 def test_npz_round_trip(tmp_path):
     episodes = collect("HJCarFree-v0", 3, seed=0, progress=False)
     assert len(episodes.lengths) == 3 and episodes.terminations.sum() == 3

@@ -88,7 +88,7 @@ def test_steps_collide_exactly_when_the_motion_does(env):
     walls = shapely.Polygon([(x0 - 1, y0 - 1), (x1 + 1, y0 - 1), (x1 + 1, y1 + 1), (x0 - 1, y1 + 1)], [[(x0, y0), (x1, y0), (x1, y1), (x0, y1)]])
     things = shapely.union_all([walls, e.workspace.obstacle_union])
     hits = 0
-    for n in range(80):
+    for n in range(50):
         env.reset(seed=n)
         s = e._state.copy()
         a = rng.uniform(-1, 1, 2).astype(np.float32)

@@ -38,6 +38,7 @@ def test_narrow_spot_is_solved_with_the_real_footprint():
     assert 0.45 < ends[:, 1].min() and ends[:, 1].max() < 0.55  # inside the 0.1 slot
 
 
+@pytest.mark.slow
 def test_energy_weight_zero_with_the_finer_controls_is_the_time_optimal_value(free_vf):
     fine = solve(Car(controls="box_fine"), free_vf.grid, goal=GOAL, quiet=True)
     both = np.isfinite(fine.values) & np.isfinite(free_vf.values)

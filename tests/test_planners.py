@@ -113,6 +113,7 @@ def test_goal_line_is_exact_distance(free_vf):
     np.testing.assert_allclose(u, np.abs(x - 0.5), atol=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("bounds", [None, (-1.2, 1.2, -1.2, 1.2)])
 def test_paper_scheme_goal_line_is_exact(car, bounds):
     """Also where the walls lie beyond the grid: then only the grid's outermost nodes hold the
@@ -178,6 +179,7 @@ def test_dubins_controls_match_dubins_away_from_discontinuities():
     assert np.median(np.abs(rel)) < 0.02, np.median(np.abs(rel))
 
 
+@pytest.mark.slow
 def test_error_decreases_under_refinement(car):
     starts = interior_starts(np.random.default_rng(9), 150, car)
     errors = []
@@ -299,6 +301,7 @@ def test_paper_scheme_chunks_for_more_threads_give_the_same_values(car, monkeypa
     np.testing.assert_allclose(two.values[finite], eight.values[finite], atol=1e-6)
 
 
+@pytest.mark.slow
 def test_thin_stencil_resweeps_agree_and_leave_fewer_large_values(car, monkeypatch):
     """Re-sweeping the wall nodes that interpolate over their admissible corners is another
     Gauss-Seidel order of the same scheme: the same values almost everywhere, in fewer passes.
