@@ -138,7 +138,7 @@ def numbered_manoeuvre(vf: ValueFunction, start, out: Path, name: str, title: st
 
 def running_cost_of(rollout, energy_weight: float) -> float:
     """The integral of ``lambda + (1 - lambda) E(v, omega)`` along a rollout (``m = I = 1``)."""
-    from planners.solver import running_cost
+    from planners import running_cost
 
     return float(np.sum(np.diff(rollout.times) * running_cost(rollout.controls, energy_weight)))
 
