@@ -74,14 +74,14 @@ def _sb3_kwargs(params: dict, n_actions: int) -> dict:
     return kw
 
 
-def _scenario(env_id: str) -> str:
+def _map(env_id: str) -> str:
     return hjenv.ENV_IDS[env_id][1]
 
 
 def _make(run: Run, goal_conditioned: bool) -> gym.Env:
     kwargs = {"reward_mode": run.reward_mode, **run.env_kwargs} if not goal_conditioned else dict(run.env_kwargs)
     if goal_conditioned:
-        return gym.make("HJCarGoal-v0", scenario=_scenario(run.env_id), **kwargs)
+        return gym.make("HJCarGoal-v0", map=_map(run.env_id), **kwargs)
     return gym.make(run.env_id, **kwargs)
 
 
@@ -276,10 +276,9 @@ def _plots(results: list[dict], out: Path) -> None:
     fig, axes = plt.subplots(1, len(envs), figsize=(5 * len(envs), 5), squeeze=False)
     for col, env_id in enumerate(envs):
         ax = axes[0, col]
-        from hjenv.scenarios import get_scenario
+        from .figures import draw_obstacles
 
-        for o in get_scenario(_scenario(env_id)).obstacles:
-            ax.fill(*np.array(o).T, color="black")
+        draw_obstacles(ax, hjenv.load_map(_map(env_id)).obstacles)
         for r in results:
             if r["env"] == env_id and r["reward"] == "time" and r["seed"] == results[0]["seed"]:
                 p = np.array(r["path"])

@@ -7,7 +7,8 @@ import math
 import gymnasium as gym
 import numpy as np
 
-from planners import free_space_path, free_space_time
+from planners.geometry import flow_pose
+from planners.policy import exact_candidates, expert_control, expert_controls
 
 from hjenv.car_env import HJCarEnv
 
@@ -22,17 +23,16 @@ def base_env(env) -> HJCarEnv:
     return base
 
 
-def pose_and_goal(observation) -> tuple[np.ndarray, np.ndarray]:
+def pose_and_goal(observation) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
     """The exact pose and goal pose from one observation (Box or goal-conditioned Dict)."""
     if isinstance(observation, dict):
-        o, g = np.asarray(observation["observation"], float), np.asarray(observation["desired_goal"], float)
-        return np.array([o[0], o[1], math.atan2(o[3], o[2])]), np.array([g[0], g[1], math.atan2(g[3], g[2])])
-    o = np.asarray(observation, float)
-    x, y, c, s = o[0], o[1], o[2], o[3]
+        o = np.asarray(observation["observation"], float).tolist()
+        g = np.asarray(observation["desired_goal"], float).tolist()
+        return (o[0], o[1], math.atan2(o[3], o[2])), (g[0], g[1], math.atan2(g[3], g[2]))
+    x, y, c, s, dx, dy, gc, gs = np.asarray(observation, float)[:8].tolist()
     theta = math.atan2(s, c)
     c, s = math.cos(theta), math.sin(theta)
-    goal = (x + c * o[4] - s * o[5], y + s * o[4] + c * o[5], theta + math.atan2(o[7], o[6]))
-    return np.array([x, y, theta]), np.array(goal)
+    return (x, y, theta), (x + c * dx - s * dy, y + s * dx + c * dy, theta + math.atan2(gs, gc))
 
 
 class HJExpert:
@@ -41,7 +41,9 @@ class HJExpert:
     Far from the goal it takes the control whose one-step foot has the least time-to-go (the
     scheme's own minimiser). Within ``handover`` (time) of the goal, where the exact free-space
     manoeuvre into the goal set is collision-free, it steps down the exact time instead, so it
-    never dithers at the goal region (see :meth:`action`).
+    never dithers at the goal region. The choice is :func:`planners.policy.expert_control`, in
+    numba over all candidates at once; a batch of observations (a VecEnv's) is one parallel call
+    per goal.
 
     Parameters
     ----------
@@ -51,7 +53,9 @@ class HJExpert:
         Free-space time to the goal below which the exact manoeuvre takes over (where it is
         collision-free it is the true optimum).
     hysteresis : float
-        See :meth:`ValueFunction.choose`; the expert remembers its last action per
+        Reversing costs no time, so near-ties would make the car dither between directions: the
+        best control in the previous action's direction is kept while it is within
+        ``hysteresis`` lookahead steps of the best. The expert remembers its last action per
         VecEnv index and uses it only while the car is where that action took it.
     """
 
@@ -60,79 +64,109 @@ class HJExpert:
         self.handover = float(handover)
         self.hysteresis = float(hysteresis)
         self._last: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # slot -> (expected pose, action)
-        grid = np.linspace(-1.0, 1.0, 21)
-        self._candidates = np.stack(np.meshgrid(grid, grid, indexing="ij"), -1).reshape(-1, 2).astype(np.float32).astype(float)
         self.observation_space = self.env.observation_space
         self.action_space = self.env.action_space
+        self._bounds = tuple(tuple(float(b) for b in bound) for bound in self.env.car.control_bounds)
 
     def goal_index(self, goal: np.ndarray) -> int:
         """Which of the env's goals an observed goal pose is (the nearest one)."""
-        d = [math.hypot(g.x - goal[0], g.y - goal[1]) + abs(math.sin(0.5 * (g.theta - goal[2]))) for g in self.env.goals]
-        return int(np.argmin(d))
+        return int(self._goal_indices(np.asarray(goal, dtype=float)[None, :])[0])
+
+    def _goal_indices(self, goals: np.ndarray) -> np.ndarray:
+        g = np.array([gl.pose for gl in self.env.goals])
+        d = np.hypot(goals[:, None, 0] - g[None, :, 0], goals[:, None, 1] - g[None, :, 1]) + \
+            np.abs(np.sin(0.5 * (goals[:, None, 2] - g[None, :, 2])))
+        return np.argmin(d, axis=1)
+
+    def policy_args(self, goal_id: int) -> tuple:
+        """The arrays :func:`planners.policy.expert_control` reads after the pose and the
+        previous action, for goal ``goal_id`` (its value function, car, goal set, collision rule)."""
+        vf = self.env.value_function(goal_id)
+        key = (goal_id, id(vf))
+        if getattr(self, "_args_key", None) != key:
+            car, goal = vf.car, vf.goal
+            dx, dy, dtheta = vf.grid.spacing
+            self._args = (
+                vf.theta_major,
+                np.array([vf.grid.xlim[0], vf.grid.ylim[0], dx, dy, dtheta]),
+                np.ascontiguousarray(car.control_set, dtype=float),
+                np.ascontiguousarray(vf.cost_rate, dtype=float),
+                float(vf.lookahead),
+                self.hysteresis,
+                float(self.env.dt),
+                np.array([goal.x, goal.y, goal.theta, goal.position_tol, goal.heading_tol]),
+                np.ascontiguousarray(goal.samples(shrink=0.9)),
+                0.0 if vf.energy_weight else self.handover,  # the free-space time is not the energy-weighted value
+                exact_candidates(car.control_set, car.controls),
+                car.controls == "dubins",
+                *vf.problem.geometry.motion_args,
+            )
+            self._args_key = key
+        return self._args
 
     def action(self, pose: np.ndarray, goal_id: int, previous: np.ndarray | None = None) -> np.ndarray:
-        """The expert's ``(v, omega)`` at an exact pose for the env's goal ``goal_id``.
-
-        Near the goal, where the exact free-space manoeuvre is collision-free, the free-space
-        time is the true time-to-go; the action is then the constant control (from a 21 x 21 grid
-        of the box) whose step leaves the least exact time to the manoeuvre's target, or one that
-        ends inside the goal set (:meth:`_exact_step`). A constant control cannot follow a
-        manoeuvre's switch inside a step; this choice loses the least there. Elsewhere: the
-        lookahead minimiser on the grid's values. Either way only controls whose step is
-        collision-free are considered.
-        """
-        vf = self.env.value_function(goal_id)
-        if self.handover > 0:
-            target = vf.handover_target(pose, self.handover)
-            if target is not None:
-                action = self._exact_step(vf, pose, target)
-                if action is not None:
-                    return action
-        return vf.safe_control(pose, self.env.dt, previous, self.hysteresis)
-
-    def _exact_step(self, vf, pose: np.ndarray, target: np.ndarray) -> np.ndarray | None:
-        """The candidate control that ends the step inside the goal set, or else leaves the least
-        exact free-space time to ``target``, among those whose step and onward manoeuvre are
-        collision-free; ``None`` if no candidate is."""
-        c = self._candidates
-        clear, after = vf.step_clear(pose, c, self.env.dt)
-        inside = clear & vf.goal.contains(after[:, 0], after[:, 1], after[:, 2])
-        if inside.any():
-            return c[np.argmax(inside)]
-        left = np.where(clear, free_space_time(vf.car, after, target), np.inf)
-        for n in np.argsort(left)[:5]:
-            if not np.isfinite(left[n]):
-                break
-            if vf.problem.rows_clear(after[n], free_space_path(vf.car, after[n], target)):
-                return c[n]
-        return None
+        """The expert's ``(v, omega)`` at an exact pose for the env's goal ``goal_id``, given the
+        ``previous`` action (or none)."""
+        prev_v, has_prev = (0.0, False) if previous is None else (float(previous[0]), True)
+        v, w = expert_control(float(pose[0]), float(pose[1]), float(pose[2]), prev_v, has_prev, *self.policy_args(goal_id))
+        return np.array([v, w])
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         """Actions for one observation or a batch (as from a VecEnv); returns ``(actions, state)``."""
+        single = np.ndim(observation["observation"] if isinstance(observation, dict) else observation) == 1
+        if single:
+            return self._one(*pose_and_goal(observation)), state
         if isinstance(observation, dict):
-            batched = np.ndim(observation["observation"]) == 2
-            items = (
-                [{k: v[i] for k, v in observation.items()} for i in range(len(observation["observation"]))]
-                if batched
-                else [observation]
-            )
+            o = np.asarray(observation["observation"], dtype=float)
+            g = np.asarray(observation["desired_goal"], dtype=float)
+            batched = o.ndim == 2
+            o, g = np.atleast_2d(o), np.atleast_2d(g)
+            poses = np.column_stack([o[:, 0], o[:, 1], np.arctan2(o[:, 3], o[:, 2])])
+            goals = np.column_stack([g[:, 0], g[:, 1], np.arctan2(g[:, 3], g[:, 2])])
         else:
-            batched = np.ndim(observation) == 2
-            items = list(observation) if batched else [observation]
-        actions = []
-        for slot, obs in enumerate(items):
-            pose, goal = pose_and_goal(obs)
-            gid = self.goal_index(goal)
+            o = np.asarray(observation, dtype=float)
+            batched = o.ndim == 2
+            o = np.atleast_2d(o)
+            theta = np.arctan2(o[:, 3], o[:, 2])
+            c, s = np.cos(theta), np.sin(theta)
+            poses = np.column_stack([o[:, 0], o[:, 1], theta])
+            goals = np.column_stack([o[:, 0] + c * o[:, 4] - s * o[:, 5], o[:, 1] + s * o[:, 4] + c * o[:, 5],
+                                     theta + np.arctan2(o[:, 7], o[:, 6])])
+        n = len(poses)
+        prev_v, has_prev = np.zeros(n), np.zeros(n, dtype=bool)
+        for slot in range(n):
             # the previous action counts only if this pose is where it led (same episode)
             last = self._last.get(slot)
-            previous = None
-            if last is not None and np.abs(last[0][:2] - pose[:2]).max() < 1e-4 and abs(math.sin(last[0][2] - pose[2])) < 1e-4:
-                previous = last[1]
-            a = self.action(pose, gid, previous)
-            self._last[slot] = (self.env.value_function(gid).car.flow(pose, np.clip(a, -1, 1), self.env.dt), a)
-            actions.append(a)
-        actions = np.asarray(actions, dtype=np.float32)
+            if last is not None and np.abs(last[0][:2] - poses[slot, :2]).max() < 1e-4 and abs(math.sin(last[0][2] - poses[slot, 2])) < 1e-4:
+                prev_v[slot], has_prev[slot] = last[1][0], True
+        gids = self._goal_indices(goals)
+        actions = np.empty((n, 2))
+        for gid in np.unique(gids):
+            rows = np.flatnonzero(gids == gid)
+            actions[rows] = expert_controls(np.ascontiguousarray(poses[rows]), prev_v[rows], has_prev[rows], *self.policy_args(int(gid)))
+        car = self.env.car
+        ends = car.flow(poses, np.clip(actions, *self._bounds), self.env.dt)
+        for slot in range(n):
+            self._last[slot] = (ends[slot], actions[slot])
+        actions = actions.astype(np.float32)
         return (actions if batched else actions[0]), state
+
+    def _one(self, pose, goal) -> np.ndarray:
+        """One observation's action, in plain floats (numpy's per-call costs dominate here)."""
+        x, y, theta = float(pose[0]), float(pose[1]), float(pose[2])
+        gid = 0
+        if len(self.env.goals) > 1:
+            gid = int(self._goal_indices(np.asarray(goal, dtype=float)[None, :])[0])
+        last = self._last.get(0)
+        prev_v, has_prev = 0.0, False
+        if last is not None and abs(last[0][0] - x) < 1e-4 and abs(last[0][1] - y) < 1e-4 and abs(math.sin(last[0][2] - theta)) < 1e-4:
+            prev_v, has_prev = float(last[1][0]), True
+        v, w = expert_control(x, y, theta, prev_v, has_prev, *self.policy_args(gid))
+        car = self.env.car
+        (v_lo, w_lo), (v_hi, w_hi) = self._bounds
+        end = flow_pose(x, y, theta, min(max(v, v_lo), v_hi), min(max(w, w_lo), w_hi), self.env.dt, car.W, car.d)
+        self._last[0] = (end, (v, w))
+        return np.array([v, w], dtype=np.float32)
 
     def __call__(self, observation):
         """``policy(obs) -> action``, as Minari's ``expert_policy`` expects."""

@@ -12,10 +12,12 @@ from pathlib import Path
 
 import numpy as np
 
-from hjenv.scenarios import PAPER_STARTS, SCENARIOS
-from planners import Car, Grid, ValueFunction, free_space_time, solve
+from hjenv.maps import builtin_maps
+from planners import Car, Goal, Grid, ValueFunction, free_space_time, solve
 
 GOAL = (0.5, 0.5, 0.0)
+# the paper's three starts (blue, green, pink), shared by the free and obstacle maps
+PAPER_STARTS = builtin_maps()["free"].starts
 COLOURS = {"blue": "#1f4fd8", "green": "#1a9641", "pink": "#e7298a"}
 
 
@@ -43,14 +45,49 @@ def draw_car(ax, car: Car, pose, colour: str, label: str | None = None, alpha: f
         ax.annotate(label, (x, y), xytext=(6, 6), textcoords="offset points", fontsize=9, zorder=6)
 
 
+def draw_obstacles(ax, obstacles) -> None:
+    """Obstacles in black, their holes (free space) left open."""
+    from matplotlib.patches import PathPatch
+    from matplotlib.path import Path as MplPath
+
+    for o in obstacles:
+        rings = [np.asarray(o.exterior.coords)] + [np.asarray(h.coords) for h in o.interiors]
+        codes = [np.r_[MplPath.MOVETO, np.full(len(r) - 2, MplPath.LINETO), MplPath.CLOSEPOLY] for r in rings]
+        ax.add_patch(PathPatch(MplPath(np.concatenate(rings), np.concatenate(codes)), facecolor="black", lw=0, zorder=2))
+
+
 def _frame(ax, workspace, title: str) -> None:
     x0, x1, y0, y1 = workspace.bounds
-    for o in workspace.obstacles:
-        ax.fill(*np.array(o + (o[0],)).T, color="black", zorder=2)
+    draw_obstacles(ax, workspace.obstacles)
     ax.set_xlim(x0, x1)
     ax.set_ylim(y0, y1)
     ax.set_aspect("equal")
     ax.set_title(title)
+
+
+def map_value(vf: ValueFunction, starts: dict, path) -> dict:
+    """A solved map: the least time-to-go over headings at each position, the obstacles, the
+    goal and the optimal paths from ``starts`` (name -> pose). Written to ``path`` (PNG)."""
+    plt = _plt()
+    x0, x1, y0, y1 = vf.workspace.bounds
+    fig, ax = plt.subplots(figsize=(6.5, 6.5 * (y1 - y0) / (x1 - x0) + 0.6))
+    u = np.asarray(vf.values).min(axis=2)  # inf where no heading is reachable
+    u[~np.isfinite(u)] = np.nan  # drawn blank
+    image = ax.imshow(u.T, origin="lower", extent=(*vf.grid.xlim, *vf.grid.ylim), cmap="viridis", zorder=1)
+    fig.colorbar(image, ax=ax, shrink=0.8, label="least time-to-go over headings")
+    _frame(ax, vf.workspace, "")
+    draw_car(ax, vf.car, vf.goal.pose, "#1a9641", "goal")
+    reached = {}
+    for (name, start), colour in zip(starts.items(), ["#e7298a", "#1f4fd8", "#ff7f00", "#ffffff"] * 8):
+        if not vf.problem.admissible(*start):
+            continue
+        r = vf.rollout(start)
+        ax.plot(r.states[:, 0], r.states[:, 1], color=colour, lw=1.8, zorder=3)
+        draw_car(ax, vf.car, start, colour, name)
+        reached[name] = {"reached": bool(r.reached), "time": r.time, "kinks": r.kinks}
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return reached
 
 
 def free_space(shape=(101, 101, 72), quiet: bool = True) -> ValueFunction:
@@ -124,13 +161,14 @@ def numbered_manoeuvre(vf: ValueFunction, start, out: Path, name: str, title: st
     fig, ax = plt.subplots(figsize=(5.5, 5.5))
     _frame(ax, vf.workspace, title)
     ax.plot(r.states[:, 0], r.states[:, 1], color="gray", lw=1, zorder=3)
-    marks = [0, *r.kink_indices.tolist(), len(r.states) - 1]
+    marks = [0, *r.kink_indices().tolist(), len(r.states) - 1]
     for n, k in enumerate(marks, 1):
         draw_car(ax, vf.car, r.states[k], "#1f4fd8", label=str(n), alpha=0.8)
     pad = 0.25
     xs, ys = r.states[:, 0], r.states[:, 1]
-    ax.set_xlim(xs.min() - pad, xs.max() + pad)
-    ax.set_ylim(ys.min() - pad, ys.max() + pad)
+    x0, x1, y0, y1 = vf.workspace.bounds
+    ax.set_xlim(max(x0, xs.min() - pad), min(x1, xs.max() + pad))
+    ax.set_ylim(max(y0, ys.min() - pad), min(y1, ys.max() + pad))
     fig.savefig(out / f"{name}.png", dpi=110, bbox_inches="tight")
     plt.close(fig)
     return {"reached": r.reached, "collided": r.collided, "time": r.time, "u_start": float(vf.time_to_go(*start)), "kinks": r.kinks}
@@ -198,10 +236,12 @@ def make_all(out: Path, quiet: bool = True) -> dict:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     vf = free_space(quiet=quiet)
-    obstacles = SCENARIOS["obstacles"]
+    obstacles = builtin_maps()["obstacles"]
     vf_obs = solve(Car(), obstacles.grid(), goal=GOAL, workspace=obstacles.workspace(), quiet=quiet)
-    narrow = SCENARIOS["narrow_spot"]
-    vf_narrow = solve(Car(), narrow.grid(), goal=narrow.goals[0], workspace=narrow.workspace(), quiet=quiet)
+    narrow = builtin_maps()["narrow_spot"]
+    # the env's goal set, as the tests check it
+    narrow_goal = Goal(*narrow.goals[0], position_tol=0.02, heading_tol=0.1)
+    vf_narrow = solve(Car(), narrow.grid(), goal=narrow_goal, workspace=narrow.workspace(), quiet=quiet)
     car = Car()
     numbers = {
         "solve": {"free": vf.info.to_dict() | {"residuals": None}},
@@ -212,7 +252,7 @@ def make_all(out: Path, quiet: bool = True) -> dict:
         "parallel_parking": numbered_manoeuvre(
             vf, (GOAL[0] + 2 * car.d, GOAL[1] + 3 * car.R, GOAL[2]), out, "parallel_parking", "parallel parking (free space)"
         ),
-        "narrow_spot": numbered_manoeuvre(vf_narrow, narrow.starts["paper"], out, "narrow_spot", "narrow spot: 0.1 wide, car 0.08"),
+        "narrow_spot": numbered_manoeuvre(vf_narrow, narrow.starts["aisle"], out, "narrow_spot", "narrow spot: 0.1 wide, car 0.08"),
         "energy_tradeoff": energy_tradeoff(out),
         "expert_gif": expert_gif(out),
     }

@@ -102,7 +102,7 @@ def dagger(
             obs, info = env.reset(seed=seed + 1000 * r + k)
             done = False
             while not done:
-                label = expert.action(info["state"], base._goal_id).astype(np.float32)
+                label = expert.action(info["state"], base.goal_id).astype(np.float32)
                 observations.append(obs[None])
                 actions.append(label[None])
                 if rng.random() < p_expert:

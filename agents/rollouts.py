@@ -63,16 +63,29 @@ def collect(
     policy=None,
     env_kwargs: dict | None = None,
     progress: bool = True,
+    env: gym.Env | None = None,
 ) -> Episodes:
     """Run ``n_episodes`` (resets seeded ``seed, seed + 1, ...``) with ``policy`` (default the
-    HJB expert) and return them."""
-    env = gym.make(env_id, **(env_kwargs or {}))
+    HJB expert) and return them.
+
+    ``env`` (default ``gym.make(env_id, **env_kwargs)``) may be a wrapped env, e.g. Minari's
+    ``DataCollector``. Goal-conditioned (``Dict``) observations are stored flattened, as
+    ``gymnasium.spaces.flatten`` gives them (``unflatten`` with the env's observation space
+    gives the dict back).
+    """
+    own_env = env is None
+    env = gym.make(env_id, **(env_kwargs or {})) if env is None else env
     policy = HJExpert(env) if policy is None else policy
+    flat = isinstance(env.observation_space, gym.spaces.Dict)
+
+    def observed(o):
+        return gym.spaces.flatten(env.observation_space, o) if flat else o
+
     data = {k: [] for k in FIELDS}
     lengths = []
-    for k in tqdm(range(n_episodes), desc=f"episodes ({env_id})", delay=1.0, disable=not progress, leave=False):
+    for k in tqdm(range(n_episodes), desc=f"expert episodes in {env_id}", delay=1.0, disable=not progress, leave=False):
         obs, info = env.reset(seed=seed + k)
-        data["observations"].append(obs)
+        data["observations"].append(observed(obs))
         data["time_to_go"].append(info["time_to_go"])
         data["states"].append(info["state"])
         n, done = 0, False
@@ -81,13 +94,14 @@ def collect(
             obs, reward, terminated, truncated, info = env.step(action)
             for key, value in zip(
                 FIELDS,
-                (obs, action, reward, terminated, truncated, info["time_to_go"], info["state"]),
+                (observed(obs), action, reward, terminated, truncated, info["time_to_go"], info["state"]),
             ):
                 data[key].append(value)
             n += 1
             done = terminated or truncated
         lengths.append(n)
-    env.close()
+    if own_env:
+        env.close()
     return Episodes(
         observations=np.asarray(data["observations"], dtype=np.float32),
         actions=np.asarray(data["actions"], dtype=np.float32),
@@ -123,28 +137,26 @@ def to_minari(
     seed: int = 0,
     env_kwargs: dict | None = None,
     progress: bool = True,
+    author: str = "HJCar developers",
+    author_email: str | None = None,
     code_permalink: str = f"hjcar {_VERSION}, agents/expert.py (HJExpert)",
 ):
-    """Collect expert episodes into a Minari dataset (``pip install hjcar[datasets]``).
+    """Collect expert episodes once, into a Minari dataset (``pip install hjcar[datasets]``)
+    and as :class:`Episodes`; returns ``(episodes, dataset)``.
 
     The dataset records the registered env spec, the expert as ``expert_policy`` (Minari runs it
-    to set ``ref_max_score``), the author and a code link.
+    to set ``ref_max_score``), the author fields and a code link.
     """
     import minari
     from minari import DataCollector
 
     env = DataCollector(gym.make(env_id, **(env_kwargs or {})), record_infos=False)
-    expert = HJExpert(env)
-    for k in tqdm(range(n_episodes), desc=f"episodes ({env_id})", delay=1.0, disable=not progress, leave=False):
-        obs, _ = env.reset(seed=seed + k)
-        done = False
-        while not done:
-            obs, _, terminated, truncated, _ = env.step(expert(obs))
-            done = terminated or truncated
+    episodes = collect(env_id, n_episodes, seed=seed, progress=progress, env=env)
     dataset = env.create_dataset(
         dataset_id=dataset_id,
         algorithm_name="HJB expert (planners.solve, semi-Lagrangian)",
-        author="HJCar developers",
+        author=author,
+        author_email=author_email,
         code_permalink=code_permalink,
         expert_policy=HJExpert(gym.make(env_id, **(env_kwargs or {}))),
         num_episodes_average_score=min(10, n_episodes),
@@ -152,4 +164,4 @@ def to_minari(
         description=f"{n_episodes} episodes of the time-optimal HJB expert in {env_id}",
     )
     env.close()
-    return dataset if isinstance(dataset, minari.MinariDataset) else minari.load_dataset(dataset_id)
+    return episodes, (dataset if isinstance(dataset, minari.MinariDataset) else minari.load_dataset(dataset_id))

@@ -1,52 +1,129 @@
-"""Expert quality in the real environments (pymunk collision): 200 seeded random starts per
-scenario; success, collisions, achieved / optimal time. In free space also achieved time /
-exact Reeds-Shepp time of the rear-axle poses (to the goal pose, an upper bound on the time
-to the goal set). Run ``python benchmarks/bench_expert.py [--episodes N]``."""
+"""The expert in the real environments: quality and speed, optionally beside another checkout.
+
+For each env, ``--episodes`` seeded random starts (the same for every version): success,
+collisions, achieved / optimal time (the solver's time-to-go at the start), in free space also
+achieved / exact Reeds-Shepp time to the goal pose; then the expert's speed: actions per second
+for one env (``predict`` on one observation, the time inside ``predict`` only), and for a
+``SyncVectorEnv`` of ``--batch`` envs (``predict`` on the batch of observations).
+
+    python benchmarks/bench_expert.py                         # this checkout
+    python benchmarks/bench_expert.py --against /tmp/main     # and another (git worktree add /tmp/main <commit>)
+
+Each (checkout, env) runs in a fresh process, the checkouts alternating ``--repeat`` times; the
+speed columns give the least and the median over the repeats (a shared machine's speed drifts),
+quality is that of the first run (it does not change between runs). Value functions come from
+the shared cache and are solved, where missing, before any timing.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
-import time
+import subprocess
+import sys
 
-import gymnasium as gym
 import numpy as np
 
+ENVS = ["HJCarFree-v0", "HJCar-v0", "HJCarParallelParking-v0", "HJCarNarrowSpot-v0", "HJCarPocket-v0"]
+
+WORKER = r"""
+import json, sys, time
+sys.path.insert(0, sys.argv[1])
+import numpy as np, gymnasium as gym
 import hjenv
-from agents.evaluation import evaluate
 from agents.expert import HJExpert
+from agents.evaluation import evaluate
 from planners import free_space_time
 
-SCENARIOS = ["HJCarFree-v0", "HJCar-v0", "HJCarParallelParking-v0", "HJCarNarrowSpot-v0"]
+env_id, episodes, batch = sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+if env_id not in gym.registry:
+    print(json.dumps(None)); sys.exit(0)
+env = gym.make(env_id)
+for goal_id in range(len(env.unwrapped.goals)):  # solve or load before any timing
+    env.unwrapped.value_function(goal_id)
+
+
+class Timed:
+    def __init__(self, policy):
+        self.policy, self.seconds, self.calls = policy, 0.0, 0
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        t = time.perf_counter()
+        out = self.policy.predict(obs, state, episode_start, deterministic)
+        self.seconds += time.perf_counter() - t
+        self.calls += 1
+        return out
+
+
+expert = Timed(HJExpert(env))
+expert.policy.predict(env.reset(seed=0)[0])  # compile
+expert.seconds = expert.calls = 0
+stats, eps = evaluate(expert, env, n_episodes=episodes, seed=0, progress=False)
+out = {k: stats[k] for k in ("success", "collision", "ratio_mean", "ratio_p90", "ratio_max")}
+out["actions_per_second"] = expert.calls / expert.seconds
+layout = getattr(env.unwrapped, "map", None) or getattr(env.unwrapped, "scenario")  # earlier versions: scenario
+if not layout.obstacles:
+    car, goal = env.unwrapped.car, env.unwrapped.goals[0].pose
+    out["vs_rs"] = float(np.mean([e.time / free_space_time(car, e.start, goal) for e in eps if e.success]))
+vec = gym.vector.SyncVectorEnv([lambda: gym.make(env_id) for _ in range(batch)])
+policy = HJExpert(vec)
+obs, _ = vec.reset(seed=list(range(batch)))
+policy.predict(obs)  # compile
+seconds, steps = 0.0, 0
+while steps < 3000:
+    t = time.perf_counter()
+    actions, _ = policy.predict(obs)
+    seconds += time.perf_counter() - t
+    obs, *_ = vec.step(actions)
+    steps += batch
+out["batch_actions_per_second"] = steps / seconds
+print(json.dumps(out))
+"""
+
+
+def run(root: str, env_id: str, episodes: int, batch: int) -> dict | None:
+    proc = subprocess.run([sys.executable, "-c", WORKER, root, env_id, str(episodes), str(batch)],
+                          cwd=os.path.dirname(root), capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{root} {env_id} failed:\n{proc.stderr[-3000:]}")
+    return json.loads(proc.stdout.strip().splitlines()[-1])
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__)
-    p.add_argument("--episodes", type=int, default=200)
-    p.add_argument("--envs", nargs="*", default=SCENARIOS)
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--episodes", type=int, default=200, help="seeded random starts per env (default 200)")
+    p.add_argument("--envs", nargs="*", default=ENVS, help="registered ids")
+    p.add_argument("--batch", type=int, default=16, help="envs in the vector env of the batched timing (default 16)")
+    p.add_argument("--repeat", type=int, default=1, help="runs per checkout and env, alternating (default 1)")
+    p.add_argument("--against", default=None, help="another checkout of this project to run beside this one")
     args = p.parse_args(argv)
-    print(f"machine: {platform.node()} {platform.machine()} cores={os.cpu_count()} python={platform.python_version()}")
-    print(f"{'env':<26}{'success':>9}{'collisions':>11}{'mean':>8}{'p90':>8}{'max':>8}{'max>=.5s':>9}{'vs RS':>8}{'seconds':>9}")
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    roots = [here] + ([os.path.abspath(args.against)] if args.against else [])
+    print(f"machine: {platform.node()} {platform.machine()} {platform.processor() or ''} cores={os.cpu_count()} "
+          f"python={platform.python_version()}; {args.episodes} episodes per env, batch {args.batch}, repeat {args.repeat}")
+    print("| env | checkout | success | collisions | mean | p90 | max | vs RS | actions/s one env (least / median) "
+          f"| actions/s, {args.batch} envs (least / median) |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for env_id in args.envs:
-        env = gym.make(env_id)
-        expert = HJExpert(env)
-        for goal_id in range(len(env.unwrapped.goals)):  # solve or load the value functions before timing
-            env.unwrapped.value_function(goal_id)
-        t = time.perf_counter()
-        stats, episodes = evaluate(expert, env, n_episodes=args.episodes, seed=0, progress=False)
-        seconds = time.perf_counter() - t
-        vs_rs = ""
-        if not env.unwrapped.scenario.obstacles:
-            car, goal = env.unwrapped.car, env.unwrapped.goals[0].pose
-            r = [e.time / free_space_time(car, e.start, goal) for e in episodes if e.success]
-            vs_rs = f"{np.mean(r):.3f}"
-        # an n-step episode is quantised by up to 1/n (the env starts at least 0.25 s away)
-        long = [e.ratio for e in episodes if e.success and e.optimal_time >= 0.5]
-        print(f"{env_id:<26}{stats['success']:>9.1%}{round(stats['collision'] * stats['episodes']):>11d}"
-              f"{stats['ratio_mean']:>8.3f}{stats['ratio_p90']:>8.3f}{stats['ratio_max']:>8.3f}{max(long, default=np.nan):>9.3f}"
-              f"{vs_rs:>8}{seconds:>9.1f}")
-    print("ratios: achieved time (steps x dt) / the solver's time-to-go at the start; max>=.5s: over starts at least 0.5 s away")
+        results = {root: [] for root in roots}
+        for _ in range(args.repeat):
+            for root in roots:
+                results[root].append(run(root, env_id, args.episodes, args.batch))
+        for root, runs in results.items():
+            name = "this" if root == here else os.path.basename(root)
+            if runs[0] is None:
+                print(f"| {env_id} | {name} | (not registered in that checkout) |||||||||")
+                continue
+            q = runs[0]
+            one = [r["actions_per_second"] for r in runs]
+            many = [r["batch_actions_per_second"] for r in runs]
+            print(f"| {env_id} | {name} | {q['success']:.1%} | {round(q['collision'] * args.episodes)} | {q['ratio_mean']:.3f} | "
+                  f"{q['ratio_p90']:.3f} | {q['ratio_max']:.3f} | {q.get('vs_rs', float('nan')):.3f} | "
+                  f"{min(one):,.0f} / {np.median(one):,.0f} | {min(many):,.0f} / {np.median(many):,.0f} |", flush=True)
+    print("ratios: achieved time (steps x dt) / the solver's time-to-go at the start (successes); vs RS: / the exact "
+          "Reeds-Shepp time to the goal pose (free space)")
 
 
 if __name__ == "__main__":

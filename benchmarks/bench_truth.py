@@ -23,7 +23,7 @@ import time
 import numba
 import numpy as np
 
-from hjenv.scenarios import SCENARIOS, get_scenario
+from hjenv.maps import builtin_maps
 from planners import Car, Goal, Problem, free_space_path, solve
 from planners.truth import best_path
 
@@ -70,7 +70,7 @@ def summary(ratios: list[float]) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenarios", nargs="+", default=sorted(SCENARIOS), choices=sorted(SCENARIOS))
+    parser.add_argument("--scenarios", nargs="+", default=sorted(builtin_maps()), choices=sorted(builtin_maps()))
     parser.add_argument("--starts", type=int, default=50, help="random starts per scenario (default 50)")
     parser.add_argument("--time-limit", type=float, default=3.0, help="seconds per OMPL query (default 3)")
     parser.add_argument("--grid", default=None, help="NXxNYxNT for every scenario (default: each scenario's own)")
@@ -88,7 +88,7 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|")
     car = Car()
     for name in args.scenarios:
-        sc = get_scenario(name)
+        sc = builtin_maps()[name]
         goal = Goal(*sc.goals[0], position_tol=0.02, heading_tol=0.1)
         problem = Problem(car, sc.workspace(), goal)
         grid = sc.grid(shape)

@@ -36,7 +36,7 @@ def main() -> None:
             env.reset(seed=args.seed + episode)
             episode += 1
             while done < per_env:
-                state = env.unwrapped._state.copy()
+                state = env.unwrapped.state
                 action = rng.uniform(-1.5, 1.5, 2).astype(np.float32)
                 obs, reward, terminated, truncated, info = env.step(action)
                 check_step(env, state, action, obs, reward, terminated, info, samples=101)

@@ -43,6 +43,12 @@ def cache_key(car: Car, grid: Grid, goal: Goal, workspace: Workspace, solver: di
     return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:24]
 
 
+def cache_path(car: Car, grid: Grid, goal: Goal, workspace: Workspace, directory: Path | None = None, **solver) -> Path:
+    """Where :func:`cached_value_function` keeps this problem's value function."""
+    directory = cache_dir() if directory is None else Path(directory)
+    return directory / f"vf-{cache_key(car, grid, goal, workspace, solver)}.npz"
+
+
 def cached_value_function(
     car: Car,
     grid: Grid,
@@ -50,15 +56,16 @@ def cached_value_function(
     workspace: Workspace,
     directory: Path | None = None,
     quiet: bool = False,
+    label: str | None = None,
     **solver,
 ) -> ValueFunction:
     """Load the value function from the cache (memory-mapped), solving and saving it on a miss.
 
-    Within a process each file is loaded once and shared.
+    Within a process each file is loaded once and shared. ``label`` names the solve on its
+    progress bar; ``solver`` keyword arguments go to :func:`planners.solve` and into the key.
     """
-    directory = cache_dir() if directory is None else Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    path = directory / f"vf-{cache_key(car, grid, goal, workspace, solver)}.npz"
+    path = cache_path(car, grid, goal, workspace, directory, **solver)
+    path.parent.mkdir(parents=True, exist_ok=True)
     if path in _LOADED:
         return _LOADED[path]
     with FileLock(str(path) + ".lock"):
@@ -69,7 +76,7 @@ def cached_value_function(
                 return vf
             except ValueError as err:
                 warnings.warn(f"recomputing the cached value function: {err}", stacklevel=2)
-        vf = solve(car, grid, goal=goal, workspace=workspace, quiet=quiet, **solver)
+        vf = solve(car, grid, goal=goal, workspace=workspace, quiet=quiet, label=label, **solver)
         if not vf.info.converged:
             return vf  # solve() has warned; an unconverged solve is not kept
         vf.save(path)

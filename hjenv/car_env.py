@@ -13,7 +13,7 @@ from planners import Car, Goal, Problem, geometry, interpolation
 
 from .cache import cached_value_function
 from .physics import CollisionWorld
-from .scenarios import Scenario, get_scenario
+from .maps import Map, load_map
 
 
 class HJCarEnv(gym.Env):
@@ -63,7 +63,7 @@ class HJCarEnv(gym.Env):
     A random admissible pose at least ``min_start_time`` (optimal time-to-go) from the goal,
     drawn with ``self.np_random``; or ``reset(options={"start": (x, y, theta)})``, which must be
     inside the walls, admissible and able to reach the goal (finite time-to-go), else
-    ``ValueError``. With several goals in the scenario one is drawn too, or chosen by
+    ``ValueError``. With several goals in the map one is drawn too, or chosen by
     ``options={"goal_index": i}``.
 
     ## Episode End
@@ -77,16 +77,17 @@ class HJCarEnv(gym.Env):
 
     ## Arguments
 
-    ``gym.make("HJCar-v0", scenario="obstacles", goal_index=None, car=None, grid_shape=None,
+    ``gym.make("HJCar-v0", map="obstacles", goal_index=None, car=None, grid_shape=None,
     dt=0.02, position_tol=0.02, heading_tol=0.1, reward_mode="time", collision_penalty=10.0,
     n_rays=0, ray_length=0.5, margin=0.0, min_start_time=0.25, render_mode=None, render_field=False)``
 
-    * ``scenario``: ``"free"``, ``"obstacles"``, ``"parallel_parking"``, ``"narrow_spot"``, or a
-      :class:`hjenv.Scenario`.
-    * ``goal_index``: fix one of the scenario's goals, ``0 <= goal_index < len(goals)`` (default:
+    * ``map``: a built-in map (``"free"``, ``"obstacles"``, ``"parallel_parking"``,
+      ``"narrow_spot"``, ``"pocket"``), a JSON or YAML map file, a ROS ``map_server`` occupancy
+      grid YAML, a dict in the map format, or a :class:`hjenv.Map` (see :mod:`hjenv.maps`).
+    * ``goal_index``: fix one of the map's goals, ``0 <= goal_index < len(goals)`` (default:
       all of them, drawn each reset).
     * ``car``: ``Car`` parameters as a dict (``W``, ``d``, ``R``, ``footprint``, ``controls``).
-    * ``grid_shape``: the solver's grid (default: the scenario's).
+    * ``grid_shape``: the solver's grid (default: the map's).
     * ``dt``: control period. 0.02 moves the car at most 0.02 per step, half the goal region's
       diameter, so a good policy can stop inside it.
     * ``margin``: safety margin: obstacles grow and walls move in by this much, for the solver,
@@ -104,7 +105,7 @@ class HJCarEnv(gym.Env):
 
     def __init__(
         self,
-        scenario: str = "obstacles",
+        map: str | dict | Map = "obstacles",
         goal_index: int | None = None,
         car: dict | None = None,
         grid_shape: tuple[int, int, int] | None = None,
@@ -132,17 +133,9 @@ class HJCarEnv(gym.Env):
             raise ValueError(f"n_rays must be an integer >= 0, got {n_rays!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
-        if isinstance(scenario, Scenario):
-            self.scenario = scenario
-        elif isinstance(scenario, str):
-            self.scenario = get_scenario(scenario)
-        else:
-            raise TypeError(f"scenario must be a scenario name or a Scenario, got {type(scenario).__name__}")
         if car is not None and not isinstance(car, (dict, Car)):
             raise TypeError(f"car must be a dict of Car parameters or a Car, got {type(car).__name__}")
         self.car = car if isinstance(car, Car) else Car(**(car or {}))
-        self.grid = self.scenario.grid(grid_shape)
-        self.workspace = self.scenario.workspace(margin)
         self.dt = float(dt)
         self.min_start_time = float(min_start_time)
         self.reward_mode = reward_mode
@@ -152,17 +145,9 @@ class HJCarEnv(gym.Env):
         self.render_mode = render_mode
         self.render_field = bool(render_field)
         self.metadata = {**self.metadata, "render_fps": int(round(1 / self.dt))}
-        n_goals = len(self.scenario.goals)
-        if goal_index is None:
-            goals = self.scenario.goals
-        elif isinstance(goal_index, bool) or not isinstance(goal_index, (int, np.integer)) or not 0 <= goal_index < n_goals:
-            raise ValueError(f"goal_index must be an integer in [0, {n_goals}) for scenario {self.scenario.name!r}, got {goal_index!r}")
-        else:
-            goals = (self.scenario.goals[int(goal_index)],)
-        self.goals = [Goal(*g, position_tol=position_tol, heading_tol=heading_tol) for g in goals]
-        # one problem per goal: the solver, the collisions, the goal test and the expert use it
-        self.problems = [Problem(self.car, self.workspace, g) for g in self.goals]
-        self._value_functions: dict[int, Any] = {}
+        self._grid_shape, self._margin, self._goal_index = grid_shape, margin, goal_index
+        self._tolerances = (position_tol, heading_tol)
+        self.use_map(load_map(map))
 
         x0, x1, y0, y1 = self.workspace.bounds
         diag = math.hypot(x1 - x0, y1 - y0)
@@ -177,18 +162,49 @@ class HJCarEnv(gym.Env):
         self._trail: list[tuple[float, float]] = []
         self._renderer = None
 
+    def use_map(self, new_map: Map) -> None:
+        """Drive on ``new_map`` from the next reset: its workspace, goals, problems and value
+        functions replace the current ones (the observation and action spaces stay)."""
+        goal_index = self._goal_index
+        n_goals = len(new_map.goals)
+        if goal_index is None:
+            goals = new_map.goals
+        elif isinstance(goal_index, bool) or not isinstance(goal_index, (int, np.integer)) or not 0 <= goal_index < n_goals:
+            raise ValueError(f"goal_index must be an integer in [0, {n_goals}) for map {new_map.name!r}, got {goal_index!r}")
+        else:
+            goals = (new_map.goals[int(goal_index)],)
+        self.map = new_map
+        self.grid = new_map.grid(self._grid_shape)
+        self.workspace = new_map.workspace(self._margin)
+        self.goals = [Goal(*g, position_tol=self._tolerances[0], heading_tol=self._tolerances[1]) for g in goals]
+        # one problem per goal: the solver, the collisions, the goal test and the expert use it
+        self.problems = [Problem(self.car, self.workspace, g) for g in self.goals]
+        self._value_functions: dict[int, Any] = {}
+        self._state = None
+
     # -- value functions ------------------------------------------------------------------------
     def value_function(self, goal_id: int | None = None):
         """The solver's value function for goal ``goal_id`` (the current one by default)."""
         goal_id = self._goal_id if goal_id is None else goal_id
         if goal_id not in self._value_functions:
             p = self.problems[goal_id]
-            self._value_functions[goal_id] = cached_value_function(p.car, self.grid, p.goal, p.workspace)
+            label = f"{self.map.name} goal {goal_id}, {'x'.join(map(str, self.grid.shape))}"
+            self._value_functions[goal_id] = cached_value_function(p.car, self.grid, p.goal, p.workspace, label=label)
         return self._value_functions[goal_id]
 
     @property
     def goal(self) -> Goal:
         return self.goals[self._goal_id]
+
+    @property
+    def goal_id(self) -> int:
+        """Which of :attr:`goals` this episode drives to."""
+        return self._goal_id
+
+    @property
+    def state(self) -> np.ndarray | None:
+        """The exact pose ``(x, y, theta)`` (a copy; ``None`` before the first reset)."""
+        return None if self._state is None else self._state.copy()
 
     @property
     def problem(self) -> Problem:

@@ -17,7 +17,7 @@ class HJCarGoalEnv(HJCarEnv):
     ## Description
 
     :class:`HJCarEnv` with a ``Dict`` observation, so that hindsight relabelling (SB3's
-    ``HerReplayBuffer``) works with no glue. Goals are the scenario's finite set of parking
+    ``HerReplayBuffer``) works with no glue. Goals are the map's finite set of parking
     poses, each with its own solved value function.
 
     ## Action Space

@@ -14,10 +14,11 @@ from planners import Car, Workspace
 CAR_CATEGORY = 0b10  # pymunk filter category of the car's shapes (range sensors ignore it)
 
 
-def convex_pieces(points) -> list[list[tuple[float, float]]]:
-    """Convex polygons covering a simple polygon: itself if convex, else its triangles."""
-    poly = shapely.Polygon(points)
-    if abs(poly.convex_hull.area - poly.area) <= 1e-12 * max(poly.area, 1.0):
+def convex_pieces(polygon) -> list[list[tuple[float, float]]]:
+    """Convex polygons covering a polygon (a shapely one, holes kept, or a vertex list): itself if
+    convex, else its triangles."""
+    poly = polygon if isinstance(polygon, shapely.Polygon) else shapely.Polygon(polygon)
+    if not poly.interiors and abs(poly.convex_hull.area - poly.area) <= 1e-12 * max(poly.area, 1.0):
         return [list(poly.exterior.coords[:-1])]
     return [list(t.exterior.coords[:-1]) for t in shapely.constrained_delaunay_triangles(poly).geoms]
 
@@ -54,12 +55,6 @@ class CollisionWorld:
         self.space.add(self.body, *self.shapes)
 
         self._static_only = pymunk.ShapeFilter(mask=pymunk.ShapeFilter.ALL_MASKS() ^ CAR_CATEGORY)
-        self.radius = float(np.max(np.hypot(car.vertices[:, 0], car.vertices[:, 1])))
-
-    def clearance(self, x: float, y: float, limit: float) -> float:
-        """Distance from ``(x, y)`` to the nearest wall or obstacle, or ``limit`` if farther."""
-        hit = self.space.point_query_nearest((float(x), float(y)), limit, self._static_only)
-        return limit if hit is None else hit.distance
 
     def ray(self, x: float, y: float, angle: float, length: float) -> float:
         """Distance along a ray from ``(x, y)`` to the first wall or obstacle, capped at ``length``."""

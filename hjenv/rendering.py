@@ -19,16 +19,17 @@ class Renderer:
         self.pygame = pygame
         self.env = env
         self.human = human
-        self.size = size
-        if human:
-            pygame.display.init()
-            self.window = pygame.display.set_mode((size, size))
-            pygame.display.set_caption("HJCar")
-            self.clock = pygame.time.Clock()
-        self.surface = pygame.Surface((size, size))
         x0, x1, y0, y1 = env.workspace.bounds
         self.scale = size / max(x1 - x0, y1 - y0)
         self.origin = (x0, y1)
+        # the longer side is ``size`` pixels; the frame keeps the map's aspect
+        self.extent = (int(round((x1 - x0) * self.scale)), int(round((y1 - y0) * self.scale)))
+        if human:
+            pygame.display.init()
+            self.window = pygame.display.set_mode(self.extent)
+            pygame.display.set_caption("HJCar")
+            self.clock = pygame.time.Clock()
+        self.surface = pygame.Surface(self.extent)
         self._field_cache: dict[int, object] = {}
 
     def to_screen(self, points) -> list[tuple[float, float]]:
@@ -51,7 +52,7 @@ class Renderer:
             rgb = (colormaps["viridis"](np.where(finite, u / top, 0.0))[..., :3] * 255).astype(np.uint8)
             rgb[~finite] = (40, 40, 40)
             img = self.pygame.surfarray.make_surface(rgb[:, ::-1])  # (x, y) with y up
-            self._field_cache[key] = self.pygame.transform.smoothscale(img, (self.size, self.size))
+            self._field_cache[key] = self.pygame.transform.smoothscale(img, self.extent)
         return self._field_cache[key]
 
     def car_polygon(self, pose, colour, width=0):
@@ -77,9 +78,11 @@ class Renderer:
         self.surface.fill((255, 255, 255))
         if env.render_field:
             self.surface.blit(self._field(), (0, 0))
-        for o in env.scenario.obstacles:
-            pg.draw.polygon(self.surface, (0, 0, 0), self.to_screen(o))
-        pg.draw.rect(self.surface, (90, 90, 90), pg.Rect(0, 0, self.size, self.size), 4)
+        for o in env.map.obstacles:
+            pg.draw.polygon(self.surface, (0, 0, 0), self.to_screen(o.exterior.coords))
+            for hole in o.interiors:  # free space inside an obstacle
+                pg.draw.polygon(self.surface, (255, 255, 255), self.to_screen(hole.coords))
+        pg.draw.rect(self.surface, (90, 90, 90), pg.Rect(0, 0, *self.extent), 4)
         self.car_polygon(env.goal.pose, (0, 170, 0), 2)
         if len(env._trail) > 1:
             pg.draw.lines(self.surface, (80, 120, 255), False, self.to_screen(env._trail), 2)

@@ -109,8 +109,5 @@ class Problem:
         """Whether poses lie in the goal set."""
         return self.goal.contains(x, y, theta)
 
-    def with_goal(self, goal) -> "Problem":
-        return Problem(self.car, self.workspace, Goal.coerce(goal))
-
     def to_dict(self) -> dict:
         return {"car": self.car.to_dict(), "workspace": self.workspace.to_dict(), "goal": self.goal.to_dict()}

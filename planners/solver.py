@@ -61,6 +61,7 @@ def solve(
     threads: int | None = None,
     aligned_sweeps: bool = True,
     quiet: bool = False,
+    label: str | None = None,
 ) -> ValueFunction:
     """Solve for the time-to-go ``u`` of ``car`` on ``grid`` to ``goal``.
 
@@ -94,6 +95,8 @@ def solve(
     aligned_sweeps : bool
         Semi-Lagrangian: sweep each heading slice along its heading (default) rather than in
         the 8 classic orders; the same fixed point in fewer passes.
+    label : str, optional
+        What the progress bar says is being solved (default: the grid's shape).
     quiet : bool
         No progress bar (one is shown for solves longer than a second otherwise).
     """
@@ -150,7 +153,8 @@ def solve(
         seeded = initial_values(problem, grid, mask, *state.node_views(), seed_horizon)
         seed_seconds = time.perf_counter() - seed_start
         state.start()
-        residuals, converged = _sweep(state, scheme, float(tol), int(max_iterations), quiet)
+        what = label or "x".join(map(str, grid.shape))
+        residuals, converged = _sweep(state, f"solving {what} ({scheme})", float(tol), int(max_iterations), quiet)
     finally:
         numba.set_num_threads(previous_threads)
     info = SolveInfo(
@@ -180,9 +184,9 @@ def solve(
     return ValueFunction(problem=problem, grid=grid, theta_major=state.theta_major(), info=info)
 
 
-def _sweep(state, scheme: str, tol: float, max_iterations: int, quiet: bool) -> tuple[list[float], bool]:
+def _sweep(state, desc: str, tol: float, max_iterations: int, quiet: bool) -> tuple[list[float], bool]:
     residuals: list[float] = []
-    with tqdm(total=None, desc=f"HJB sweep ({scheme})", unit="pass", delay=1.0, disable=quiet, leave=False) as bar:
+    with tqdm(total=None, desc=desc, unit="pass", delay=1.0, disable=quiet, leave=False) as bar:
         for n in range(max_iterations):
             r, may_stop = state.sweep(n)
             residuals.append(float(r))

@@ -25,6 +25,8 @@ FORMAT_VERSION = 1
 # Lookahead horizons, in scheme steps. Beside obstacles the foot one step ahead can sit in a cell
 # with an unreachable corner (inf) while the same control is fine a step or two further.
 LOOKAHEAD_STEPS = 3
+# A driving run shorter than this is not counted between kinks: two rollout steps of 0.01 s
+MIN_RUN = 0.02
 
 
 @dataclass(frozen=True)
@@ -42,18 +44,29 @@ class Rollout:
         """Duration of the trajectory."""
         return float(self.times[-1])
 
-    @property
-    def kink_indices(self) -> np.ndarray:
-        """Indices into ``states`` where the driving direction reverses."""
-        v = self.controls[:, 0]
-        moving = np.nonzero(v != 0)[0]
-        flips = moving[1:][np.sign(v[moving[1:]]) != np.sign(v[moving[:-1]])]
-        return flips
+    def kink_indices(self, min_run: float = MIN_RUN) -> np.ndarray:
+        """Indices into ``states`` where the driving direction reverses.
+
+        A kink is a reversal between two driving runs (``v != 0``) that each last at least
+        ``min_run`` seconds. Turning in place (``v = 0``) is not driving, and shorter runs are
+        left out: the greedy steps on interpolated values jitter for a step now and then, which
+        no optimal path does.
+        """
+        v = np.sign(self.controls[:, 0])
+        if len(v) == 0:
+            return np.zeros(0, dtype=int)
+        steps = np.diff(self.times)
+        starts = np.flatnonzero(np.r_[True, v[1:] != v[:-1]])  # where each run of one sign begins
+        ends = np.r_[starts[1:], len(v)]
+        length = np.array([steps[a:b].sum() for a, b in zip(starts, ends)])
+        keep = (v[starts] != 0) & (length >= min_run - 1e-12)
+        runs, signs = starts[keep], v[starts][keep]
+        return runs[1:][signs[1:] != signs[:-1]]
 
     @property
     def kinks(self) -> int:
-        """Number of direction reversals (cusps) along the path."""
-        return int(len(self.kink_indices))
+        """Number of direction reversals (cusps) along the path (:meth:`kink_indices`)."""
+        return int(len(self.kink_indices()))
 
 
 class ValueFunction:
@@ -365,7 +378,7 @@ class ValueFunction:
             grid = Grid(shape=tuple(meta["grid"]["shape"]), xlim=tuple(meta["grid"]["xlim"]), ylim=tuple(meta["grid"]["ylim"]))
             goal = Goal(**meta["goal"])
             ws = meta["workspace"]
-            workspace = Workspace(bounds=tuple(ws["bounds"]), obstacles=tuple(tuple(map(tuple, o)) for o in ws["obstacles"]), margin=ws["margin"])
+            workspace = Workspace(bounds=tuple(ws["bounds"]), obstacles=tuple(ws["obstacles"]), margin=ws["margin"])
         except (KeyError, TypeError) as err:
             raise ValueError(f"{path} has incomplete metadata: {err}") from err
         found = {"car": car, "grid": grid, "goal": goal, "workspace": workspace}

@@ -10,20 +10,51 @@ import shapely
 
 from .grid import Grid
 
-Polygon = tuple[tuple[float, float], ...]
+Points = tuple[tuple[float, float], ...]
 
 
-def _as_polygon(points, what: str) -> shapely.Polygon:
+def _points(ring) -> Points:
+    return tuple((float(px), float(py)) for px, py in np.asarray(ring.coords)[:-1, :2])
+
+
+def as_polygon(spec, what: str = "obstacle") -> shapely.Polygon:
+    """A valid shapely polygon from ``spec``: a sequence of ``(x, y)`` vertices, a mapping
+    ``{"exterior": points, "holes": [points, ...]}`` or a shapely ``Polygon``.
+
+    Raises ``ValueError`` naming ``what`` and the reason where the polygon is not simple (a
+    self-intersecting outline, a hole outside its exterior) or has no area.
+    """
     try:
-        poly = shapely.Polygon(points)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{what} must be a sequence of (x, y) points, got {points!r}") from err
-    if not poly.is_valid or poly.area <= 0:
-        raise ValueError(
-            f"{what} must be a simple polygon with positive area, got {points!r}"
-            f" ({shapely.is_valid_reason(poly)})"
-        )
-    return poly
+        if isinstance(spec, shapely.Polygon):
+            poly = spec
+        elif isinstance(spec, dict):
+            unknown = set(spec) - {"exterior", "holes"}
+            if unknown or "exterior" not in spec:
+                raise ValueError(f"{what} as a mapping needs 'exterior' (and optionally 'holes'), got keys {sorted(spec)}")
+            poly = shapely.Polygon(spec["exterior"], spec.get("holes") or None)
+        else:
+            poly = shapely.Polygon(spec)
+    except (TypeError, AttributeError, shapely.errors.GEOSException) as err:
+        raise ValueError(f"{what} must be a sequence of (x, y) points, got {spec!r}") from err
+    except ValueError as err:
+        if str(err).startswith(what):
+            raise
+        raise ValueError(f"{what} must be a sequence of (x, y) points, got {spec!r}") from err
+    if poly.is_empty or not poly.is_valid or poly.area <= 0:
+        reason = shapely.is_valid_reason(poly) if not poly.is_empty else "empty"
+        raise ValueError(f"{what} must be a simple polygon with positive area ({reason}), got {spec!r}")
+    # normalised: floats, the exterior counter-clockwise, holes clockwise
+    return shapely.geometry.polygon.orient(
+        shapely.Polygon(_points(poly.exterior), [_points(h) for h in poly.interiors]), 1.0
+    )
+
+
+def polygon_spec(poly: shapely.Polygon):
+    """The plain form of a polygon: its vertex list, or ``{"exterior", "holes"}`` with holes."""
+    exterior = [list(p) for p in _points(poly.exterior)]
+    if not poly.interiors:
+        return exterior
+    return {"exterior": exterior, "holes": [[list(p) for p in _points(h)] for h in poly.interiors]}
 
 
 @dataclass(frozen=True)
@@ -35,14 +66,16 @@ class Workspace:
     bounds : (xmin, xmax, ymin, ymax)
         The walls: the footprint must stay strictly inside.
     obstacles : sequence of polygons
-        Each a sequence of ``(x, y)`` vertices of a simple polygon.
+        Each a sequence of ``(x, y)`` vertices of a simple polygon, a mapping
+        ``{"exterior": points, "holes": [points, ...]}``, or a shapely ``Polygon`` (holes are
+        free space). Stored as shapely polygons.
     margin : float
         Safety margin: obstacles grow and walls move inward by this much when judging
         admissibility, so that motion between admissible nodes stays collision-free.
     """
 
     bounds: tuple[float, float, float, float] = (-1.0, 1.0, -1.0, 1.0)
-    obstacles: tuple[Polygon, ...] = ()
+    obstacles: tuple[shapely.Polygon, ...] = ()
     margin: float = 0.0
     _union: shapely.Geometry = field(init=False, repr=False, compare=False)
 
@@ -52,14 +85,12 @@ class Workspace:
             raise ValueError(f"Workspace.bounds must be (xmin, xmax, ymin, ymax), got {self.bounds!r}")
         if not np.isfinite(self.margin) or self.margin < 0:
             raise ValueError(f"Workspace.margin must be finite and >= 0, got {self.margin!r}")
-        obstacles = tuple(
-            tuple((float(px), float(py)) for px, py in _as_polygon(o, f"Workspace.obstacles[{n}]").exterior.coords[:-1])
-            for n, o in enumerate(self.obstacles)
-        )
+        if isinstance(self.obstacles, (shapely.Polygon, dict)):
+            raise TypeError("Workspace.obstacles must be a sequence of polygons, got a single polygon")
+        obstacles = tuple(as_polygon(o, f"Workspace.obstacles[{n}]") for n, o in enumerate(self.obstacles))
         object.__setattr__(self, "bounds", b)
         object.__setattr__(self, "obstacles", obstacles)
-        polys = [shapely.Polygon(o) for o in obstacles]
-        union = shapely.union_all(polys) if polys else shapely.Polygon()
+        union = shapely.union_all(obstacles) if obstacles else shapely.Polygon()
         if self.margin > 0 and not union.is_empty:
             union = union.buffer(self.margin, join_style="mitre")
         shapely.prepare(union)
@@ -78,7 +109,7 @@ class Workspace:
     def to_dict(self) -> dict:
         return {
             "bounds": list(self.bounds),
-            "obstacles": [[list(p) for p in o] for o in self.obstacles],
+            "obstacles": [polygon_spec(o) for o in self.obstacles],
             "margin": self.margin,
         }
 

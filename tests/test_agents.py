@@ -9,7 +9,7 @@ from agents.evaluation import RandomPolicy, evaluate, run_episode
 from agents.expert import HJExpert
 from agents.imitation import behaviour_cloning, dagger
 from agents.rollouts import FIELDS, collect, load_npz, save_npz
-from hjenv.scenarios import SCENARIOS
+from hjenv.maps import builtin_maps
 from planners import free_space_time
 
 EASY = dict(grid_shape=(61, 61, 48), position_tol=0.1, heading_tol=0.5)
@@ -23,7 +23,7 @@ EASY = dict(grid_shape=(61, 61, 48), position_tol=0.1, heading_tol=0.5)
 def test_expert_reaches_the_goal_from_the_paper_starts(env_id, scenario):
     env = gym.make(env_id)
     expert = HJExpert(env)
-    for start in SCENARIOS[scenario].starts.values():
+    for start in builtin_maps()[scenario].starts.values():
         e = run_episode(env, expert, options={"start": start, "goal_index": 0})
         assert e.success and not e.collision
         # never slower than the solver's optimum by more than the step quantisation
@@ -50,13 +50,56 @@ def test_predict_batched_equals_single():
     np.testing.assert_array_equal(batched, single)
 
 
+def test_numba_policy_far_from_the_goal_is_the_value_functions_safe_control():
+    """Two implementations of the lookahead minimiser: the expert's numba kernel and
+    ValueFunction.safe_control (numpy), on random admissible poses of the obstacle course."""
+    from planners.policy import expert_control
+
+    env = gym.make("HJCar-v0")
+    base = env.unwrapped
+    expert = HJExpert(env)
+    vf = base.value_function(0)
+    args = expert.policy_args(0)
+    rng = np.random.default_rng(11)
+    checked = 0
+    while checked < 200:
+        s = np.array([rng.uniform(-0.95, 0.95), rng.uniform(-0.95, 0.95), rng.uniform(-np.pi, np.pi)])
+        if not vf.problem.admissible(*s) or free_space_time(vf.car, s, vf.goal.pose) < 0.4:
+            continue
+        previous = vf.car.control_set[rng.integers(8)] if rng.uniform() < 0.5 else None
+        ours = expert_control(*s, 0.0 if previous is None else previous[0], previous is not None, *args)
+        np.testing.assert_array_equal(ours, vf.safe_control(s, base.dt, previous, expert.hysteresis), err_msg=str(s))
+        checked += 1
+
+
+def test_numba_policy_ends_the_step_in_the_goal_set_where_it_can():
+    from planners.policy import expert_control
+
+    env = gym.make("HJCarFree-v0")
+    base = env.unwrapped
+    expert = HJExpert(env)
+    goal, car = base.goal, base.car
+    rng = np.random.default_rng(5)
+    for _ in range(100):
+        # a pose one step short of the goal set: drive 0.01 back out of a pose inside it
+        inside = goal.samples(shrink=0.5)[rng.integers(27)]
+        s = car.flow(inside, (rng.choice([-1.0, 1.0]), rng.uniform(-1, 1)), -0.01)
+        if goal.contains(*s):
+            continue
+        v, w = expert_control(*s, 0.0, False, *expert.policy_args(0))
+        end = car.flow(s, (v, w), base.dt)
+        assert goal.contains(*end), (s, (v, w), end)
+
+
 def test_expert_works_in_vec_envs_with_evaluate_policy():
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.evaluation import evaluate_policy
 
     vec = make_vec_env("HJCarFree-v0", n_envs=2, seed=0)
-    mean, _ = evaluate_policy(HJExpert(vec), vec, n_eval_episodes=4)
-    assert -2.5 < mean < 0  # minus the episode's duration: every episode succeeded
+    rewards, lengths = evaluate_policy(HJExpert(vec), vec, n_eval_episodes=4, return_episode_rewards=True)
+    # every episode ended on success: its return is minus its duration, with no collision penalty
+    np.testing.assert_allclose(rewards, -0.02 * np.asarray(lengths), rtol=1e-5)
+    assert max(lengths) < hjenv.MAX_EPISODE_STEPS
 
 
 def test_expert_in_the_goal_conditioned_env():
@@ -88,12 +131,16 @@ def test_minari_dataset_round_trip():
     pytest.importorskip("jax")
     from agents.rollouts import to_minari
 
-    dataset = to_minari("hjcar/HJCarFree/test-v0", "HJCarFree-v0", 3, seed=0, progress=False)
-    episodes = collect("HJCarFree-v0", 3, seed=0, progress=False)
+    episodes, dataset = to_minari("hjcar/HJCarFree/test-v0", "HJCarFree-v0", 3, seed=0, progress=False,
+                                  author="A. Tester", author_email="tester@example.org")
+    # one collection: the returned episodes are those in the dataset, and a fresh run agrees
+    again = collect("HJCarFree-v0", 3, seed=0, progress=False)
+    np.testing.assert_array_equal(again.actions, episodes.actions)
     assert dataset.total_episodes == 3 and dataset.total_steps == episodes.lengths.sum()
     assert dataset.spec.env_spec.id == "HJCarFree-v0"
     meta = dataset.storage.metadata
-    assert meta["algorithm_name"].startswith("HJB expert") and meta["author"] and meta["code_permalink"]
+    assert meta["algorithm_name"].startswith("HJB expert") and meta["code_permalink"]
+    assert "A. Tester" in str(meta["author"]) and "tester@example.org" in str(meta["author_email"])
     assert meta["ref_max_score"] > meta["ref_min_score"]  # the expert beats random play
     for e, obs_slice, start in zip(dataset.iterate_episodes(), episodes.observation_slices(), episodes.starts):
         np.testing.assert_array_equal(e.observations, episodes.observations[obs_slice])

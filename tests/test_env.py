@@ -65,7 +65,7 @@ def test_collision_agrees_with_the_solver_mask(env):
     (pymunk counts touching as overlap; no node lies within a micrometre of an obstacle here)."""
     e = env.unwrapped
     e.reset(seed=0)
-    world = CollisionWorld(e.car, e.scenario.workspace())
+    world = CollisionWorld(e.car, e.map.workspace())
     mask = e.problem.admissible_mask(e.grid)
     rng = np.random.default_rng(0)
     idx = [rng.integers(0, n, 2000) for n in e.grid.shape]
@@ -83,14 +83,14 @@ def test_steps_collide_exactly_when_the_motion_does(env):
 
     e = env.unwrapped
     rng = np.random.default_rng(2)
-    world = CollisionWorld(e.car, e.scenario.workspace())
+    world = CollisionWorld(e.car, e.map.workspace())
     x0, x1, y0, y1 = e.workspace.bounds
     walls = shapely.Polygon([(x0 - 1, y0 - 1), (x1 + 1, y0 - 1), (x1 + 1, y1 + 1), (x0 - 1, y1 + 1)], [[(x0, y0), (x1, y0), (x1, y1), (x0, y1)]])
     things = shapely.union_all([walls, e.workspace.obstacle_union])
     hits = 0
     for n in range(50):
         env.reset(seed=n)
-        s = e._state.copy()
+        s = e.state
         a = rng.uniform(-1, 1, 2).astype(np.float32)
         for _ in range(15):
             _, _, term, _, info = env.step(a)
@@ -104,18 +104,18 @@ def test_steps_collide_exactly_when_the_motion_does(env):
             hits += info["collision"]
             if term:
                 break
-            s = e._state.copy()
+            s = e.state
     assert hits > 5
 
 
 def test_a_post_thinner_than_a_step_is_not_passed_through():
     """A 1.3 mm post across the car's path: one step of 0.02 moves every corner past it, and
     the step must still end at the post."""
-    from hjenv.scenarios import Scenario
+    from hjenv.maps import Map
 
     post = ((0.3, -0.05), (0.3013, -0.05), (0.3013, 0.05), (0.3, 0.05))
-    scenario = Scenario("post", obstacles=(post,), goals=((-0.5, 0.5, 0.0),), grid_shape=(101, 101, 36))
-    e = gym.make("HJCar-v0", scenario=scenario).unwrapped
+    scenario = Map("post", obstacles=(post,), goals=((-0.5, 0.5, 0.0),), grid_shape=(101, 101, 36))
+    e = gym.make("HJCar-v0", map=scenario).unwrapped
     e.reset(options={"start": (0.3 - 0.07 - 0.015, 0.0, 0.0)})
     _, _, term, _, info = e.step(np.array([1.0, 0.0], np.float32))
     assert term and info["collision"]
@@ -157,12 +157,12 @@ def test_same_seed_same_episode():
 
 def test_time_to_go_falls_by_dt_along_the_solver_path(env):
     e = env.unwrapped
-    env.reset(seed=0, options={"start": (-0.5, -0.6, math.pi / 2), "goal_index": 0})
+    _, info = env.reset(seed=0, options={"start": (-0.5, -0.6, math.pi / 2), "goal_index": 0})
     vf = e.value_function()
-    u0 = e._u
+    u0 = info["time_to_go"]
     drops = []
     for _ in range(60):
-        a = vf.control(*e._state)
+        a = vf.control(*e.state)
         obs, r, term, trunc, info = env.step(a.astype(np.float32))
         drops.append(u0 - info["time_to_go"])
         u0 = info["time_to_go"]
@@ -182,12 +182,12 @@ def test_bad_actions_raise_and_large_ones_are_clipped(env):
             env.step(np.array(bad, np.float32))
     with pytest.raises(ValueError, match="shape"):
         env.step(np.zeros(3, np.float32))
-    s0 = env.unwrapped._state.copy()
+    s0 = env.unwrapped.state
     env.step(np.array([5.0, -9.0], np.float32))
-    clipped = env.unwrapped._state.copy()
+    clipped = env.unwrapped.state
     env.reset(options={"start": tuple(s0), "goal_index": 0})
     env.step(np.array([1.0, -1.0], np.float32))
-    np.testing.assert_allclose(env.unwrapped._state, clipped)
+    np.testing.assert_allclose(env.unwrapped.state, clipped)
 
 
 def test_shaped_reward_is_time_plus_potential_difference():

@@ -97,9 +97,9 @@ def test_goal_index_out_of_range_is_refused(goal_index):
 
 
 def test_a_scenario_object_is_accepted():
-    scenario = hjenv.get_scenario("free")
-    e = gym.make("HJCar-v0", scenario=scenario, **SMALL)
-    assert e.unwrapped.scenario is scenario
+    scenario = hjenv.load_map("free")
+    e = gym.make("HJCar-v0", map=scenario, **SMALL)
+    assert e.unwrapped.map is scenario
 
 
 @pytest.mark.parametrize("action", [["0.5", "0.5"], np.array([0.5 + 1j, 0.0]), ["a", "b"], {"v": 1}])
@@ -113,7 +113,7 @@ def test_step_before_reset_is_a_clear_error():
     from hjenv import HJCarEnv
 
     with pytest.raises(RuntimeError, match="reset"):
-        HJCarEnv(scenario="free", **SMALL).step(np.zeros(2, np.float32))
+        HJCarEnv(map="free", **SMALL).step(np.zeros(2, np.float32))
 
 
 def test_loading_what_is_not_a_value_function_says_so(tmp_path):

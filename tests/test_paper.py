@@ -5,7 +5,7 @@ import pytest
 
 from agents import figures
 from conftest import GOAL
-from hjenv.scenarios import PAPER_STARTS
+from agents.figures import PAPER_STARTS
 from planners import Car, Goal, Grid, solve
 
 
@@ -20,30 +20,60 @@ def test_parallel_parking_has_two_kinks(free_vf, car):
     assert r.reached and not r.collided and r.kinks == 2
 
 
-def test_narrow_spot_is_solved_with_the_real_footprint():
-    """Our pocket (0.1 wide, open to the left) is entered straight: no kink. The paper's three
-    kinks belong to its own layout, which it does not give."""
+def _narrow_spot_rollouts(shape):
     import gymnasium as gym
 
     import hjenv  # noqa: F401
 
-    env = gym.make("HJCarNarrowSpot-v0")
+    env = gym.make("HJCarNarrowSpot-v0", grid_shape=shape)
+    vf = env.unwrapped.value_function(0)
+    assert vf.workspace.margin == 0.0  # no buffering: the real footprint in a spot 0.1 wide
+    start = env.unwrapped.map.starts["aisle"]
+    return vf, [vf.rollout(start, dt=dt) for dt in (0.01, 0.005)]
+
+
+@pytest.mark.parametrize("shape", [(81, 76, 72), pytest.param((121, 114, 96), marks=pytest.mark.slow)])
+def test_narrow_spot_path_has_three_kinks_on_two_grids(shape):
+    """The paper's claim: with obstacles, two kinks (Reeds-Shepp's bound) are not enough. From
+    the aisle start the optimal path backs up, drives in, turns, backs up again and drives in:
+    three kinks, on this grid and the next finer one, at either rollout step."""
+    vf, rollouts = _narrow_spot_rollouts(shape)
+    for r in rollouts:
+        assert r.reached and not r.collided
+        assert r.kinks == 3, (shape, r.kink_indices())
+        ends = vf.car.footprint_at(*r.states[-1])
+        assert -0.05 < ends[:, 0].min() and ends[:, 0].max() < 0.05 and ends[:, 1].min() > 0.25  # in the spot
+
+
+@pytest.mark.slow
+def test_pocket_is_entered_straight_with_the_real_footprint():
+    """The pocket (0.1 wide, open towards the car) is entered with no kink."""
+    import gymnasium as gym
+
+    import hjenv  # noqa: F401
+
+    env = gym.make("HJCarPocket-v0")
     env.reset(seed=0)
     vf = env.unwrapped.value_function(0)
     assert vf.workspace.margin == 0.0  # no buffering
-    r = vf.rollout(env.unwrapped.scenario.starts["paper"])
+    r = vf.rollout(env.unwrapped.map.starts["paper"])
     assert r.reached and not r.collided and r.kinks == 0
-    car = vf.car
-    ends = car.footprint_at(*r.states[-1])
+    ends = vf.car.footprint_at(*r.states[-1])
     assert 0.45 < ends[:, 1].min() and ends[:, 1].max() < 0.55  # inside the 0.1 slot
 
 
 @pytest.mark.slow
-def test_energy_weight_zero_with_the_finer_controls_is_the_time_optimal_value(free_vf):
-    fine = solve(Car(controls="box_fine"), free_vf.grid, goal=GOAL, quiet=True)
-    both = np.isfinite(fine.values) & np.isfinite(free_vf.values)
+def test_lambda_one_through_the_energy_code_is_the_time_optimal_value():
+    """lambda -> 1 through the energy machinery (the finer controls, no exact seeding, the
+    energy running cost) gives the time-optimal value of the same scheme."""
+    goal = Goal(*GOAL, position_tol=0.02, heading_tol=0.1)
+    grid = Grid((81, 81, 48))
+    energy = solve(Car(controls="box_fine"), grid, goal=goal, energy_weight=1e-9, quiet=True)
+    assert energy.info.seed_horizon == 0.0 and energy.energy_weight == 1e-9  # the energy path was taken
+    time_optimal = solve(Car(), grid, goal=goal, seed_horizon=0.0, quiet=True)
+    both = np.isfinite(energy.values) & np.isfinite(time_optimal.values)
     assert both.mean() > 0.8
-    assert np.abs(fine.values[both] - free_vf.values[both]).mean() < 2e-3
+    assert np.abs(energy.values[both] - time_optimal.values[both]).mean() < 2e-3
 
 
 @pytest.mark.slow

@@ -249,9 +249,9 @@ def test_paper_scheme_values_do_not_depend_on_the_sweep_order(car, scenario_name
     With the old switch to strict passes (what was still above 1000 became +inf mid-solve) the
     two orders disagree here."""
     import planners.paper_scheme as scheme_module
-    from hjenv.scenarios import get_scenario
+    from hjenv.maps import load_map
 
-    scenario = get_scenario(scenario_name)
+    scenario = load_map(scenario_name)
     grid, workspace = scenario.grid((61, 61, 48)), scenario.workspace()
     goal = scenario.goals[0]
     ours = solve(car, grid, goal=goal, workspace=workspace, scheme="paper", quiet=True, tol=1e-9)
@@ -308,9 +308,9 @@ def test_thin_stencil_resweeps_agree_and_leave_fewer_large_values(car, monkeypat
     Next to those nodes the values are not unique (what is still a mixture of the large number
     when the front settles becomes +inf), and the re-sweeps settle more of them as times."""
     import planners.semi_lagrangian as scheme_module
-    from hjenv.scenarios import get_scenario
+    from hjenv.maps import load_map
 
-    scenario = get_scenario("parallel_parking")
+    scenario = load_map("parallel_parking")
     grid, workspace = scenario.grid((81, 81, 48)), scenario.workspace()
     resweep = solve(car, grid, goal=scenario.goals[0], workspace=workspace, quiet=True)
     thin = scheme_module.thin_stencil_nodes(
@@ -429,3 +429,15 @@ def test_goal_contains_agrees_for_one_pose_and_for_arrays():
     vector = goal.contains(*poses.T)
     single = np.array([goal.contains(float(x), float(y), float(t)) for x, y, t in poses])
     assert 0 < vector.mean() < 1 and np.array_equal(vector, single)
+
+
+def test_kinks_count_reversals_between_driving_runs_only():
+    from planners import Rollout
+
+    v = [1, 1, 1, -1, 1, 1, 0, 0, -1, -1, -1, 1, 1, 1]  # a one-step jitter, a pivot, a real reversal
+    controls = np.column_stack([v, np.zeros(len(v))]).astype(float)
+    times = 0.01 * np.arange(len(v) + 1)
+    r = Rollout(times=times, states=np.zeros((len(v) + 1, 3)), controls=controls, reached=True, collided=False)
+    assert r.kinks == 2  # F F F | B B B | F F F: the jitter and the pivot are not kinks
+    np.testing.assert_array_equal(r.kink_indices(), [8, 11])
+    assert len(r.kink_indices(min_run=0.0)) == 4  # every sign change of v between driving steps

@@ -7,7 +7,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from hjenv.invariants import run_episode
-from hjenv.scenarios import Scenario, box
+from hjenv.maps import Map, box
 
 
 @st.composite
@@ -25,9 +25,9 @@ def worlds(draw):
 
 def make(world):
     boxes, goal, car = world
-    scenario = Scenario("random", obstacles=tuple(boxes), goals=(goal,), grid_shape=(41, 41, 24))
     try:
-        return gym.make("HJCar-v0", scenario=scenario, car=car, min_start_time=0.0)
+        world_map = Map("random", obstacles=tuple(boxes), goals=(goal,), grid_shape=(41, 41, 24))
+        return gym.make("HJCar-v0", map=world_map, car=car, min_start_time=0.0)
     except ValueError:
         return None  # the goal pose is inadmissible for this map: refused, as it should be
 

@@ -13,9 +13,9 @@ pytest.importorskip("ompl")
 
 @pytest.fixture(scope="module")
 def parking():
-    from hjenv.scenarios import get_scenario
+    from hjenv.maps import load_map
 
-    sc = get_scenario("parallel_parking")
+    sc = load_map("parallel_parking")
     goal = Goal(*sc.goals[0], position_tol=0.02, heading_tol=0.1)
     problem = Problem(Car(), sc.workspace(), goal)
     vf = solve(problem.car, sc.grid((101, 101, 72)), goal=goal, workspace=problem.workspace, quiet=True)

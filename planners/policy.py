@@ -1,0 +1,239 @@
+"""The optimal policy on a solved value function, in numba: one pose or a batch at once.
+
+Two regimes, as :class:`agents.expert.HJExpert` documents them:
+
+* **Near the goal** (free-space time within ``handover``): if the exact free-space manoeuvre to
+  one of the goal set's sampled poses is collision-free, it is optimal, and the control is the
+  candidate whose step ends in the goal set, or else leaves the least exact time to that pose
+  with a collision-free manoeuvre after it. The candidates are what an optimal control can be:
+  the corners and edges of the control set (bang-bang), the same at reduced speed (to stop
+  inside the goal set), the manoeuvre's first segment scaled to end with the step, and the
+  manoeuvre's average control over the step (where a switch falls inside it).
+* **Elsewhere**: the lookahead minimiser on the value function, ``min_h [h c + u(flow(s, c,
+  h))]`` over ``h = tau, 2 tau, 3 tau`` for each control ``c`` whose step is collision-free,
+  with hysteresis against reversing on near-ties.
+
+Every step considered is checked by the problem's collision rule (:mod:`planners.geometry`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .geometry import CONTACT, clearance, first_contact, flow_pose
+from .interpolation import REACHABLE, interpolate_point
+from .reeds_shepp import DUBINS_WORDS, RS_WORDS, dubins_path, reeds_shepp_best
+from .seeding import free_path_time
+
+LOOKAHEAD_STEPS = 3  # lookahead horizons, in scheme steps (see ValueFunction.lookahead_values)
+N_CHECKED = 5  # near the goal: the best candidates whose onward manoeuvre is checked
+SPEEDS = (1.0, 0.75, 0.5, 0.25)  # reduced speeds of the bang-bang candidates near the goal
+
+
+def exact_candidates(control_set: np.ndarray, controls: str) -> np.ndarray:
+    """The fixed candidates near the goal: the control set's corners and edges (first, in the
+    control set's order), and (for the box car, which may drive slower) the same at reduced
+    speeds."""
+    base = np.asarray(control_set, dtype=float)
+    if controls != "box":
+        return base
+    moving = base[np.any(base != 0, axis=1)]
+    return np.concatenate([base] + [s * moving for s in SPEEDS[1:]])
+
+
+@njit(cache=True, inline="always")
+def _relative(x, y, theta, gx, gy, gtheta, W, d):
+    """The goal's rear axle in the car's rear-axle frame, in units of the turning radius."""
+    c, s = math.cos(theta), math.sin(theta)
+    rx, ry = x - d * c, y - d * s
+    grx, gry = gx - d * math.cos(gtheta), gy - d * math.sin(gtheta)
+    return (c * (grx - rx) + s * (gry - ry)) * W, (-s * (grx - rx) + c * (gry - ry)) * W, gtheta - theta
+
+
+@njit(cache=True)
+def free_time(x, y, theta, gx, gy, gtheta, dubins, W, d):
+    """The free-space optimal time between two poses (Reeds-Shepp or Dubins, rear axles)."""
+    px, py, phi = _relative(x, y, theta, gx, gy, gtheta, W, d)
+    if dubins:
+        length = dubins_path(px, py, phi)[0]
+    else:
+        length = reeds_shepp_best(px, py, phi)[0]
+    return length / W
+
+
+@njit(cache=True)
+def _path_controls(x, y, theta, gx, gy, gtheta, dubins, W, d, dt):
+    """The free-space manoeuvre's average control over its first ``dt``, and its first segment's
+    control scaled to end with the step (or the full control where the segment is longer)."""
+    px, py, phi = _relative(x, y, theta, gx, gy, gtheta, W, d)
+    letters = np.zeros(5, dtype=np.int64)
+    lengths = np.zeros(5)
+    if dubins:
+        _, word, seg = dubins_path(px, py, phi)
+        for i in range(3):
+            letters[i] = DUBINS_WORDS[word, i]
+            lengths[i] = seg[i]
+    else:
+        _, word, s0, s1, s2, s3, s4 = reeds_shepp_best(px, py, phi)
+        lengths[0], lengths[1], lengths[2], lengths[3], lengths[4] = s0, s1, s2, s3, s4
+        for i in range(5):
+            letters[i] = RS_WORDS[word, i]
+    left = dt
+    av, aw = 0.0, 0.0
+    fv, fw, first = 0.0, 0.0, True
+    for i in range(5):
+        if letters[i] == 0 or abs(lengths[i]) < 1e-12:
+            continue
+        v = 1.0 if lengths[i] > 0 else -1.0
+        w = v * (1.0 if letters[i] == 1 else (-1.0 if letters[i] == 3 else 0.0))
+        duration = abs(lengths[i]) / W
+        if first:
+            scale = min(1.0, duration / dt)
+            fv, fw, first = v * scale, w * scale, False
+        h = min(left, duration)
+        av += v * h / dt
+        aw += w * h / dt
+        left -= h
+        if left <= 0.0:
+            break
+    return av, aw, fv, fw
+
+
+@njit(cache=True, inline="always")
+def _in_goal(x, y, theta, goal):
+    dtheta = (theta - goal[2] + math.pi) % (2.0 * math.pi) - math.pi
+    return math.hypot(x - goal[0], y - goal[1]) <= goal[3] + 1e-12 and abs(dtheta) <= goal[4] + 1e-12
+
+
+@njit(cache=True)
+def _lookahead(x, y, theta, v, w, cost, u, grid, tau, bounds, edges, footprint, radius, W, d):
+    """``min_h [h cost + u(flow(s, c, h))]`` over the lookahead horizons, a longer horizon only
+    while the footprint stays clear on the way (``>= REACHABLE`` where no foot is reachable)."""
+    best = np.inf
+    for n in range(1, LOOKAHEAD_STEPS + 1):
+        if n > 1:
+            bx, by, bt = flow_pose(x, y, theta, v, w, (n - 1) * tau, W, d)
+            if clearance(bx, by, bt, bounds, edges, footprint, radius) <= CONTACT:
+                break
+        fx, fy, ft = flow_pose(x, y, theta, v, w, n * tau, W, d)
+        q = interpolate_point(u, grid[0], grid[1], grid[2], grid[3], grid[4], fx, fy, ft)
+        if q < REACHABLE:
+            best = min(best, n * tau * cost + q)
+    return best if best < np.inf else 2.0 * REACHABLE
+
+
+@njit(cache=True)
+def _handover_target(x, y, theta, targets, handover, dubins, bounds, edges, footprint, radius, W, d, reach):
+    """The index of the quickest target within ``handover`` whose free-space manoeuvre is
+    collision-free, or -1."""
+    m = targets.shape[0]
+    times = np.full(m, np.inf)
+    rx, ry = x - d * math.cos(theta), y - d * math.sin(theta)
+    for k in range(m):
+        # the rear axle moves at unit speed: farther than handover, no need for the exact time
+        gx, gy = targets[k, 0] - d * math.cos(targets[k, 2]), targets[k, 1] - d * math.sin(targets[k, 2])
+        if math.hypot(gx - rx, gy - ry) <= handover:
+            times[k] = free_time(x, y, theta, targets[k, 0], targets[k, 1], targets[k, 2], dubins, W, d)
+    for k in np.argsort(times):
+        if times[k] > handover:
+            return -1
+        _, ok = free_path_time(x, y, theta, targets[k, 0], targets[k, 1], targets[k, 2], dubins, handover + 1e-9,
+                               bounds, edges, footprint, radius, W, d, reach)
+        if ok:
+            return k
+    return -1
+
+
+@njit(cache=True)
+def expert_control(x, y, theta, previous_v, has_previous, u, grid, controls, cost, tau, hysteresis, dt, goal, targets,
+                   handover, candidates, dubins, bounds, edges, footprint, radius, W, d, reach):
+    """The expert's control ``(v, omega)`` at one pose (see the module's docstring).
+
+    ``u``: the value function ``(theta, x, y)``; ``grid``: ``(x0, y0, dx, dy, dtheta)``;
+    ``controls``, ``cost``: the control set and each control's running cost per unit time;
+    ``tau``: the lookahead step; ``goal``: ``(x, y, theta, position_tol, heading_tol)``;
+    ``targets``: the goal set's sampled poses; ``handover``: 0 turns the exact regime off;
+    ``candidates``: the fixed candidates near the goal; the rest is the collision rule's.
+    """
+    if handover > 0.0:
+        k = _handover_target(x, y, theta, targets, handover, dubins, bounds, edges, footprint, radius, W, d, reach)
+        if k >= 0:
+            gx, gy, gt = targets[k, 0], targets[k, 1], targets[k, 2]
+            av, aw, fv, fw = _path_controls(x, y, theta, gx, gy, gt, dubins, W, d, dt)
+            # the slower candidates serve to stop inside the goal set: only within two steps of it
+            n = candidates.shape[0] if free_time(x, y, theta, gx, gy, gt, dubins, W, d) <= 2.0 * dt else controls.shape[0]
+            cv = np.empty(n + 2)
+            cw = np.empty(n + 2)
+            cv[:n], cw[:n] = candidates[:n, 0], candidates[:n, 1]
+            cv[n], cw[n], cv[n + 1], cw[n + 1] = av, aw, fv, fw
+            left = np.full(n + 2, np.inf)
+            ex = np.empty(n + 2)
+            ey = np.empty(n + 2)
+            et = np.empty(n + 2)
+            for q in range(n + 2):
+                if first_contact(x, y, theta, cv[q], cw[q], dt, bounds, edges, footprint, radius, W, d, reach) < np.inf:
+                    continue
+                ex[q], ey[q], et[q] = flow_pose(x, y, theta, cv[q], cw[q], dt, W, d)
+                if _in_goal(ex[q], ey[q], et[q], goal):
+                    return cv[q], cw[q]
+                left[q] = free_time(ex[q], ey[q], et[q], gx, gy, gt, dubins, W, d)
+            order = np.argsort(left)
+            for r in range(min(N_CHECKED, n + 2)):
+                q = order[r]
+                if not left[q] < np.inf:
+                    break
+                _, ok = free_path_time(ex[q], ey[q], et[q], gx, gy, gt, dubins, np.inf, bounds, edges, footprint, radius, W, d, reach)
+                if ok:
+                    return cv[q], cw[q]
+    # the lookahead minimiser among the controls whose step is collision-free
+    m = controls.shape[0]
+    q_best = np.full(m, np.inf)
+    clear = np.zeros(m, dtype=np.bool_)
+    for c in range(m):
+        v, w = controls[c, 0], controls[c, 1]
+        if first_contact(x, y, theta, v, w, dt, bounds, edges, footprint, radius, W, d, reach) < np.inf:
+            continue
+        clear[c] = True
+        q_best[c] = _lookahead(x, y, theta, v, w, cost[c], u, grid, tau, bounds, edges, footprint, radius, W, d)
+    if not clear.any():
+        return 0.0, 0.0  # every step collides: stand still
+    best = int(np.argmin(q_best))
+    if q_best[best] < REACHABLE:
+        direction = 0.0 if not has_previous else math.copysign(1.0, previous_v) if previous_v != 0.0 else 0.0
+        if direction != 0.0 and np.sign(controls[best, 0]) != direction:
+            # reversing costs no time here: keep the direction on a near-tie, so as not to dither
+            alt, q_alt = -1, np.inf
+            for c in range(m):
+                if np.sign(controls[c, 0]) == direction and q_best[c] < q_alt:
+                    alt, q_alt = c, q_best[c]
+            if alt >= 0 and q_alt <= q_best[best] + hysteresis * tau:
+                best = alt
+        return controls[best, 0], controls[best, 1]
+    # no foot reachable: the step that ends at the least time-to-go, else any clear one
+    best, q_end = -1, np.inf
+    for c in range(m):
+        if clear[c]:
+            ex1, ey1, et1 = flow_pose(x, y, theta, controls[c, 0], controls[c, 1], dt, W, d)
+            val = interpolate_point(u, grid[0], grid[1], grid[2], grid[3], grid[4], ex1, ey1, et1)
+            if val < q_end:
+                best, q_end = c, val
+    if best < 0 or not q_end < REACHABLE:
+        best = int(np.argmax(clear))
+    return controls[best, 0], controls[best, 1]
+
+
+@njit(parallel=True, cache=True)
+def expert_controls(states, previous_v, has_previous, u, grid, controls, cost, tau, hysteresis, dt, goal, targets,
+                    handover, candidates, dubins, bounds, edges, footprint, radius, W, d, reach):
+    """:func:`expert_control` for each row of ``states`` ``(n, 3)``, in parallel; ``(n, 2)``."""
+    n = states.shape[0]
+    out = np.empty((n, 2))
+    for i in prange(n):
+        v, w = expert_control(states[i, 0], states[i, 1], states[i, 2], previous_v[i], has_previous[i], u, grid, controls,
+                              cost, tau, hysteresis, dt, goal, targets, handover, candidates, dubins, bounds, edges,
+                              footprint, radius, W, d, reach)
+        out[i, 0], out[i, 1] = v, w
+    return out
