@@ -7,6 +7,7 @@ import math
 import gymnasium as gym
 import numpy as np
 
+from planners import free_space_time
 from planners.geometry import flow_pose
 from planners.policy import exact_candidates, expert_control, expert_controls
 
@@ -64,6 +65,7 @@ class HJExpert:
         self.handover = float(handover)
         self.hysteresis = float(hysteresis)
         self._last: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # slot -> (expected pose, action)
+        self._args: dict[int, tuple] = {}  # goal id -> (value function, policy_args)
         self.observation_space = self.env.observation_space
         self.action_space = self.env.action_space
         self._bounds = tuple(tuple(float(b) for b in bound) for bound in self.env.car.control_bounds)
@@ -82,11 +84,12 @@ class HJExpert:
         """The arrays :func:`planners.policy.expert_control` reads after the pose and the
         previous action, for goal ``goal_id`` (its value function, car, goal set, collision rule)."""
         vf = self.env.value_function(goal_id)
-        key = (goal_id, id(vf))
-        if getattr(self, "_args_key", None) != key:
+        cached = self._args.get(goal_id)
+        if cached is None or cached[0] is not vf:  # a new map (parking lots) brings new value functions
             car, goal = vf.car, vf.goal
+            targets = np.ascontiguousarray(goal.samples(shrink=0.9))
             dx, dy, dtheta = vf.grid.spacing
-            self._args = (
+            cached = self._args[goal_id] = (vf, (
                 vf.theta_major,
                 np.array([vf.grid.xlim[0], vf.grid.ylim[0], dx, dy, dtheta]),
                 np.ascontiguousarray(car.control_set, dtype=float),
@@ -95,14 +98,14 @@ class HJExpert:
                 self.hysteresis,
                 float(self.env.dt),
                 np.array([goal.x, goal.y, goal.theta, goal.position_tol, goal.heading_tol]),
-                np.ascontiguousarray(goal.samples(shrink=0.9)),
+                targets,
+                free_space_time(car, goal.pose, targets),
                 0.0 if vf.energy_weight else self.handover,  # the free-space time is not the energy-weighted value
                 exact_candidates(car.control_set, car.controls),
                 car.controls == "dubins",
                 *vf.problem.geometry.motion_args,
-            )
-            self._args_key = key
-        return self._args
+            ))
+        return cached[1]
 
     def action(self, pose: np.ndarray, goal_id: int, previous: np.ndarray | None = None) -> np.ndarray:
         """The expert's ``(v, omega)`` at an exact pose for the env's goal ``goal_id``, given the

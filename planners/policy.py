@@ -126,40 +126,62 @@ def _lookahead(x, y, theta, v, w, cost, u, grid, tau, bounds, edges, footprint, 
 
 
 @njit(cache=True)
-def _handover_target(x, y, theta, targets, handover, dubins, bounds, edges, footprint, radius, W, d, reach):
+def _handover_target(x, y, theta, goal, targets, offsets, handover, dubins, bounds, edges, footprint, radius, W, d, reach):
     """The index of the quickest target within ``handover`` whose free-space manoeuvre is
-    collision-free, or -1."""
+    collision-free, or -1.
+
+    Best first, lazily: each target starts at a lower bound on its time, the larger of its rear
+    axle's distance (unit speed) and ``t(s, centre) - offsets[k]`` (the triangle inequality,
+    ``offsets[k]`` being the time between the goal pose and target ``k``); its exact time is computed
+    only when its bound is the least left, and it is checked for collisions only when its exact
+    time is. So the first target checked clear is the quickest clear one.
+    """
     m = targets.shape[0]
-    times = np.full(m, np.inf)
+    key = np.empty(m)
+    exact = np.zeros(m, dtype=np.bool_)
+    alive = np.ones(m, dtype=np.bool_)
     rx, ry = x - d * math.cos(theta), y - d * math.sin(theta)
+    t_centre = free_time(x, y, theta, goal[0], goal[1], goal[2], dubins, W, d)
+    if t_centre - offsets.max() > handover:
+        return -1
     for k in range(m):
-        # the rear axle moves at unit speed: farther than handover, no need for the exact time
         gx, gy = targets[k, 0] - d * math.cos(targets[k, 2]), targets[k, 1] - d * math.sin(targets[k, 2])
-        if math.hypot(gx - rx, gy - ry) <= handover:
-            times[k] = free_time(x, y, theta, targets[k, 0], targets[k, 1], targets[k, 2], dubins, W, d)
-    for k in np.argsort(times):
-        if times[k] > handover:
+        key[k] = max(math.hypot(gx - rx, gy - ry), t_centre - offsets[k])
+        if key[k] > handover:
+            alive[k] = False
+    while True:
+        best, low = -1, np.inf
+        for k in range(m):
+            if alive[k] and key[k] < low:
+                best, low = k, key[k]
+        if best < 0:
             return -1
-        _, ok = free_path_time(x, y, theta, targets[k, 0], targets[k, 1], targets[k, 2], dubins, handover + 1e-9,
+        if not exact[best]:
+            key[best] = free_time(x, y, theta, targets[best, 0], targets[best, 1], targets[best, 2], dubins, W, d)
+            exact[best] = True
+            alive[best] = key[best] <= handover
+            continue
+        _, ok = free_path_time(x, y, theta, targets[best, 0], targets[best, 1], targets[best, 2], dubins, handover + 1e-9,
                                bounds, edges, footprint, radius, W, d, reach)
         if ok:
-            return k
-    return -1
+            return best
+        alive[best] = False
 
 
 @njit(cache=True)
 def expert_control(x, y, theta, previous_v, has_previous, u, grid, controls, cost, tau, hysteresis, dt, goal, targets,
-                   handover, candidates, dubins, bounds, edges, footprint, radius, W, d, reach):
+                   offsets, handover, candidates, dubins, bounds, edges, footprint, radius, W, d, reach):
     """The expert's control ``(v, omega)`` at one pose (see the module's docstring).
 
     ``u``: the value function ``(theta, x, y)``; ``grid``: ``(x0, y0, dx, dy, dtheta)``;
     ``controls``, ``cost``: the control set and each control's running cost per unit time;
     ``tau``: the lookahead step; ``goal``: ``(x, y, theta, position_tol, heading_tol)``;
-    ``targets``: the goal set's sampled poses; ``handover``: 0 turns the exact regime off;
+    ``targets``: the goal set's sampled poses, and ``offsets`` the free-space time from the goal
+    pose to each; ``handover``: 0 turns the exact regime off;
     ``candidates``: the fixed candidates near the goal; the rest is the collision rule's.
     """
     if handover > 0.0:
-        k = _handover_target(x, y, theta, targets, handover, dubins, bounds, edges, footprint, radius, W, d, reach)
+        k = _handover_target(x, y, theta, goal, targets, offsets, handover, dubins, bounds, edges, footprint, radius, W, d, reach)
         if k >= 0:
             gx, gy, gt = targets[k, 0], targets[k, 1], targets[k, 2]
             av, aw, fv, fw = _path_controls(x, y, theta, gx, gy, gt, dubins, W, d, dt)
@@ -227,13 +249,13 @@ def expert_control(x, y, theta, previous_v, has_previous, u, grid, controls, cos
 
 @njit(parallel=True, cache=True)
 def expert_controls(states, previous_v, has_previous, u, grid, controls, cost, tau, hysteresis, dt, goal, targets,
-                    handover, candidates, dubins, bounds, edges, footprint, radius, W, d, reach):
+                    offsets, handover, candidates, dubins, bounds, edges, footprint, radius, W, d, reach):
     """:func:`expert_control` for each row of ``states`` ``(n, 3)``, in parallel; ``(n, 2)``."""
     n = states.shape[0]
     out = np.empty((n, 2))
     for i in prange(n):
         v, w = expert_control(states[i, 0], states[i, 1], states[i, 2], previous_v[i], has_previous[i], u, grid, controls,
-                              cost, tau, hysteresis, dt, goal, targets, handover, candidates, dubins, bounds, edges,
+                              cost, tau, hysteresis, dt, goal, targets, offsets, handover, candidates, dubins, bounds, edges,
                               footprint, radius, W, d, reach)
         out[i, 0], out[i, 1] = v, w
     return out
