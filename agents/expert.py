@@ -110,8 +110,8 @@ class HJExpert:
     def action(self, pose: np.ndarray, goal_id: int, previous: np.ndarray | None = None) -> np.ndarray:
         """The expert's ``(v, omega)`` at an exact pose for the env's goal ``goal_id``, given the
         ``previous`` action (or none)."""
-        prev_v, has_prev = (0.0, False) if previous is None else (float(previous[0]), True)
-        v, w = expert_control(float(pose[0]), float(pose[1]), float(pose[2]), prev_v, has_prev, *self.policy_args(goal_id))
+        prev_v, prev_w, has_prev = (0.0, 0.0, False) if previous is None else (float(previous[0]), float(previous[1]), True)
+        v, w = expert_control(float(pose[0]), float(pose[1]), float(pose[2]), prev_v, prev_w, has_prev, *self.policy_args(goal_id))
         return np.array([v, w])
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
@@ -136,17 +136,18 @@ class HJExpert:
             goals = np.column_stack([o[:, 0] + c * o[:, 4] - s * o[:, 5], o[:, 1] + s * o[:, 4] + c * o[:, 5],
                                      theta + np.arctan2(o[:, 7], o[:, 6])])
         n = len(poses)
-        prev_v, has_prev = np.zeros(n), np.zeros(n, dtype=bool)
+        prev_v, prev_w, has_prev = np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
         for slot in range(n):
             # the previous action counts only if this pose is where it led (same episode)
             last = self._last.get(slot)
             if last is not None and np.abs(last[0][:2] - poses[slot, :2]).max() < 1e-4 and abs(math.sin(last[0][2] - poses[slot, 2])) < 1e-4:
-                prev_v[slot], has_prev[slot] = last[1][0], True
+                prev_v[slot], prev_w[slot], has_prev[slot] = last[1][0], last[1][1], True
         gids = self._goal_indices(goals)
         actions = np.empty((n, 2))
         for gid in np.unique(gids):
             rows = np.flatnonzero(gids == gid)
-            actions[rows] = expert_controls(np.ascontiguousarray(poses[rows]), prev_v[rows], has_prev[rows], *self.policy_args(int(gid)))
+            actions[rows] = expert_controls(np.ascontiguousarray(poses[rows]), prev_v[rows], prev_w[rows], has_prev[rows],
+                                            *self.policy_args(int(gid)))
         car = self.env.car
         ends = car.flow(poses, np.clip(actions, *self._bounds), self.env.dt)
         for slot in range(n):
@@ -161,10 +162,10 @@ class HJExpert:
         if len(self.env.goals) > 1:
             gid = int(self._goal_indices(np.asarray(goal, dtype=float)[None, :])[0])
         last = self._last.get(0)
-        prev_v, has_prev = 0.0, False
+        prev_v, prev_w, has_prev = 0.0, 0.0, False
         if last is not None and abs(last[0][0] - x) < 1e-4 and abs(last[0][1] - y) < 1e-4 and abs(math.sin(last[0][2] - theta)) < 1e-4:
-            prev_v, has_prev = float(last[1][0]), True
-        v, w = expert_control(x, y, theta, prev_v, has_prev, *self.policy_args(gid))
+            prev_v, prev_w, has_prev = float(last[1][0]), float(last[1][1]), True
+        v, w = expert_control(x, y, theta, prev_v, prev_w, has_prev, *self.policy_args(gid))
         car = self.env.car
         (v_lo, w_lo), (v_hi, w_hi) = self._bounds
         end = flow_pose(x, y, theta, min(max(v, v_lo), v_hi), min(max(w, w_lo), w_hi), self.env.dt, car.W, car.d)

@@ -11,7 +11,8 @@ Two regimes, as :class:`agents.expert.HJExpert` documents them:
   manoeuvre's average control over the step (where a switch falls inside it).
 * **Elsewhere**: the lookahead minimiser on the value function, ``min_h [h c + u(flow(s, c,
   h))]`` over ``h = tau, 2 tau, 3 tau`` for each control ``c`` whose step is collision-free,
-  with hysteresis against reversing on near-ties.
+  with hysteresis against reversing on near-ties, and never the exact reverse of the previous
+  step (which would undo it and, the policy being deterministic, repeat forever).
 
 Every step considered is checked by the problem's collision rule (:mod:`planners.geometry`).
 """
@@ -169,7 +170,7 @@ def _handover_target(x, y, theta, goal, targets, offsets, handover, dubins, boun
 
 
 @njit(cache=True)
-def expert_control(x, y, theta, previous_v, has_previous, u, grid, controls, cost, tau, hysteresis, dt, goal, targets,
+def expert_control(x, y, theta, previous_v, previous_w, has_previous, u, grid, controls, cost, tau, hysteresis, dt, goal, targets,
                    offsets, handover, candidates, dubins, bounds, edges, footprint, radius, W, d, reach):
     """The expert's control ``(v, omega)`` at one pose (see the module's docstring).
 
@@ -233,6 +234,15 @@ def expert_control(x, y, theta, previous_v, has_previous, u, grid, controls, cos
                     alt, q_alt = c, q_best[c]
             if alt >= 0 and q_alt <= q_best[best] + hysteresis * tau:
                 best = alt
+        if has_previous and controls[best, 0] == -previous_v and controls[best, 1] == -previous_w:
+            # the exact reverse of the last step brings the car back where it was, and a
+            # deterministic policy would then repeat itself: take the best other control
+            other, q_other = -1, np.inf
+            for c in range(m):
+                if c != best and q_best[c] < q_other:
+                    other, q_other = c, q_best[c]
+            if other >= 0 and q_other < REACHABLE:
+                best = other
         return controls[best, 0], controls[best, 1]
     # no foot reachable: the step that ends at the least time-to-go, else any clear one
     best, q_end = -1, np.inf
@@ -248,13 +258,13 @@ def expert_control(x, y, theta, previous_v, has_previous, u, grid, controls, cos
 
 
 @njit(parallel=True, cache=True)
-def expert_controls(states, previous_v, has_previous, u, grid, controls, cost, tau, hysteresis, dt, goal, targets,
+def expert_controls(states, previous_v, previous_w, has_previous, u, grid, controls, cost, tau, hysteresis, dt, goal, targets,
                     offsets, handover, candidates, dubins, bounds, edges, footprint, radius, W, d, reach):
     """:func:`expert_control` for each row of ``states`` ``(n, 3)``, in parallel; ``(n, 2)``."""
     n = states.shape[0]
     out = np.empty((n, 2))
     for i in prange(n):
-        v, w = expert_control(states[i, 0], states[i, 1], states[i, 2], previous_v[i], has_previous[i], u, grid, controls,
+        v, w = expert_control(states[i, 0], states[i, 1], states[i, 2], previous_v[i], previous_w[i], has_previous[i], u, grid, controls,
                               cost, tau, hysteresis, dt, goal, targets, offsets, handover, candidates, dubins, bounds, edges,
                               footprint, radius, W, d, reach)
         out[i, 0], out[i, 1] = v, w

@@ -61,15 +61,25 @@ def test_numba_policy_far_from_the_goal_is_the_value_functions_safe_control():
     vf = base.value_function(0)
     args = expert.policy_args(0)
     rng = np.random.default_rng(11)
-    checked = 0
+    checked = reversed_cases = 0
     while checked < 200:
         s = np.array([rng.uniform(-0.95, 0.95), rng.uniform(-0.95, 0.95), rng.uniform(-np.pi, np.pi)])
         if not vf.problem.admissible(*s) or free_space_time(vf.car, s, vf.goal.pose) < 0.4:
             continue
         previous = vf.car.control_set[rng.integers(8)] if rng.uniform() < 0.5 else None
-        ours = expert_control(*s, 0.0 if previous is None else previous[0], previous is not None, *args)
-        np.testing.assert_array_equal(ours, vf.safe_control(s, base.dt, previous, expert.hysteresis), err_msg=str(s))
+        pv, pw = (0.0, 0.0) if previous is None else previous
+        ours = np.array(expert_control(*s, pv, pw, previous is not None, *args))
+        theirs = vf.safe_control(s, base.dt, previous, expert.hysteresis)
+        if previous is not None and np.array_equal(theirs, -previous):
+            # the expert never undoes its last step: it takes the best other clear control
+            clear, _ = vf.step_clear(s, vf.car.control_set, base.dt)
+            q = np.where(clear, vf.lookahead_values(*s), np.inf)
+            q[np.all(vf.car.control_set == theirs, axis=1)] = np.inf
+            theirs = vf.car.control_set[np.argmin(q)] if np.isfinite(q).any() else theirs
+            reversed_cases += 1
+        np.testing.assert_array_equal(ours, theirs, err_msg=str(s))
         checked += 1
+    assert reversed_cases > 0  # the rule was exercised
 
 
 def test_numba_policy_ends_the_step_in_the_goal_set_where_it_can():
@@ -86,7 +96,7 @@ def test_numba_policy_ends_the_step_in_the_goal_set_where_it_can():
         s = car.flow(inside, (rng.choice([-1.0, 1.0]), rng.uniform(-1, 1)), -0.01)
         if goal.contains(*s):
             continue
-        v, w = expert_control(*s, 0.0, False, *expert.policy_args(0))
+        v, w = expert_control(*s, 0.0, 0.0, False, *expert.policy_args(0))
         end = car.flow(s, (v, w), base.dt)
         assert goal.contains(*end), (s, (v, w), end)
 

@@ -66,14 +66,21 @@ def test_pocket_is_entered_straight_with_the_real_footprint():
 def test_lambda_one_through_the_energy_code_is_the_time_optimal_value():
     """lambda -> 1 through the energy machinery (the finer controls, no exact seeding, the
     energy running cost) gives the time-optimal value of the same scheme."""
-    goal = Goal(*GOAL, position_tol=0.02, heading_tol=0.1)
+    goal = Goal(*GOAL, position_tol=0.1, heading_tol=0.5)  # enough target nodes for the scheme alone
     grid = Grid((81, 81, 48))
     energy = solve(Car(controls="box_fine"), grid, goal=goal, energy_weight=1e-9, quiet=True)
     assert energy.info.seed_horizon == 0.0 and energy.energy_weight == 1e-9  # the energy path was taken
-    time_optimal = solve(Car(), grid, goal=goal, seed_horizon=0.0, quiet=True)
-    both = np.isfinite(energy.values) & np.isfinite(time_optimal.values)
+    same_controls = solve(Car(controls="box_fine"), grid, goal=goal, seed_horizon=0.0, quiet=True)
+    np.testing.assert_array_equal(np.isfinite(energy.values), np.isfinite(same_controls.values))
+    finite = np.isfinite(energy.values)
+    assert finite.mean() > 0.8
+    assert np.abs(energy.values[finite] - same_controls.values[finite]).max() < 1e-6  # the cost is 1 + 1e-9 E
+    # and the bang-bang controls alone give nearly the same time: the finer ones barely help
+    bang_bang = solve(Car(), grid, goal=goal, seed_horizon=0.0, quiet=True)
+    both = finite & np.isfinite(bang_bang.values)
     assert both.mean() > 0.8
-    assert np.abs(energy.values[both] - time_optimal.values[both]).mean() < 2e-3
+    rel = (bang_bang.values[both] - energy.values[both]) / np.maximum(energy.values[both], 0.1)
+    assert np.abs(rel).mean() < 0.01
 
 
 @pytest.mark.slow
