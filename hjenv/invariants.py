@@ -45,9 +45,10 @@ def run_episode(env, seed: int, actions) -> list[tuple]:
     obs, info = env.reset(seed=seed)
     out = [(np.asarray(obs).copy(), 0.0)]
     for a in actions:
-        state = env.unwrapped._state.copy()
-        obs, reward, terminated, truncated, info = env.step(np.asarray(a, dtype=np.float32))
-        check_step(env, state, a, obs, reward, terminated, info)
+        state = env.unwrapped.state
+        action = np.asarray(a, dtype=np.float32)  # the action space's dtype: check what the env was given
+        obs, reward, terminated, truncated, info = env.step(action)
+        check_step(env, state, action, obs, reward, terminated, info)
         out.append((np.asarray(obs).copy(), reward))
         if terminated or truncated:
             break

@@ -3,7 +3,7 @@
 
 import gymnasium as gym
 import numpy as np
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from hjenv.invariants import run_episode
@@ -37,6 +37,9 @@ actions = st.lists(st.tuples(st.floats(-2, 2), st.floats(-2, 2)), min_size=1, ma
 
 @settings(max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(world=worlds(), seed=st.integers(0, 2**31 - 1), steps=actions)
+# a float64 action that is -0.0 as float32: the check must judge the action the env was given
+@example(world=([], (0.0, 0.0, 0.0), {"W": 2.0, "d": 0.0625, "R": 0.03125, "controls": "reeds_shepp"}), seed=1,
+         steps=[(0.0, 0.0), (-1.1125369292536007e-308, 0.0)])
 def test_random_worlds_keep_the_invariants_and_replay(world, seed, steps):
     env = make(world)
     if env is None:
