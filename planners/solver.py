@@ -186,7 +186,8 @@ def solve(
 
 def _sweep(state, desc: str, tol: float, max_iterations: int, quiet: bool) -> tuple[list[float], bool]:
     residuals: list[float] = []
-    with tqdm(total=None, desc=desc, unit="pass", delay=1.0, disable=quiet, leave=False) as bar:
+    # off with quiet, and where the output is not a terminal (logs, CI)
+    with tqdm(total=None, desc=desc, unit="pass", delay=1.0, disable=True if quiet else None, leave=False) as bar:
         for n in range(max_iterations):
             r, may_stop = state.sweep(n)
             residuals.append(float(r))
