@@ -41,3 +41,17 @@ def test_hyperparameter_files_cover_every_run():
             assert load_hyperparams(run.method.split("_")[0], "HJCarGoal-v0")["policy"] == "MultiInputPolicy"
         elif run.method in ("ppo", "sac", "td3"):
             assert load_hyperparams(run.method, run.env_id)["n_timesteps"] > 0
+
+
+def test_scaling_benchmark_runs_tiny(capsys):
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("bench_scaling", Path(__file__).parents[1] / "benchmarks" / "bench_scaling.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    bench.main(["--sides", "31", "--headings", "16", "--threads", "1"])
+    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| 31x31x16")]
+    assert len(rows) == 1
+    cells = [c.strip() for c in rows[0].strip("|").split("|")]
+    assert cells[1] == "15,376" and cells[2] == "1" and int(cells[3]) > 0 and float(cells[4]) > 0
