@@ -42,7 +42,8 @@ class HJExpert:
     Far from the goal it takes the control whose one-step foot has the least time-to-go (the
     scheme's own minimiser). Within ``handover`` (time) of the goal, where the exact free-space
     manoeuvre into the goal set is collision-free, it steps down the exact time instead, so it
-    never dithers at the goal region. The choice is :func:`planners.policy.expert_control`, in
+    never dithers at the goal region; and it never takes the exact reverse of its last step,
+    which would undo it and repeat. The choice is :func:`planners.policy.expert_control`, in
     numba over all candidates at once; a batch of observations (a VecEnv's) is one parallel call
     per goal.
 

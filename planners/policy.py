@@ -28,8 +28,8 @@ from .geometry import CONTACT, clearance, first_contact, flow_pose
 from .interpolation import REACHABLE, interpolate_point
 from .reeds_shepp import DUBINS_WORDS, RS_WORDS, dubins_path, reeds_shepp_best
 from .seeding import free_path_time
+from .value_function import LOOKAHEAD_STEPS  # the same horizons as ValueFunction.lookahead_values
 
-LOOKAHEAD_STEPS = 3  # lookahead horizons, in scheme steps (see ValueFunction.lookahead_values)
 N_CHECKED = 5  # near the goal: the best candidates whose onward manoeuvre is checked
 SPEEDS = (1.0, 0.75, 0.5, 0.25)  # reduced speeds of the bang-bang candidates near the goal
 
