@@ -6,8 +6,8 @@ Two regimes, as :class:`agents.expert.HJExpert` documents them:
   one of the goal set's sampled poses is collision-free, it is optimal, and the control is the
   candidate whose step ends in the goal set, or else leaves the least exact time to that pose
   with a collision-free manoeuvre after it. The candidates are what an optimal control can be:
-  the corners and edges of the control set (bang-bang), the same at reduced speed (to stop
-  inside the goal set), the manoeuvre's first segment scaled to end with the step, and the
+  the corners and edges of the control set (bang-bang), within two steps of the goal set also
+  intermediate turning rates and the bang-bang controls at reduced speed (to end inside it), the manoeuvre's first segment scaled to end with the step, and the
   manoeuvre's average control over the step (where a switch falls inside it).
 * **Elsewhere**: the lookahead minimiser on the value function, ``min_h [h c + u(flow(s, c,
   h))]`` over ``h = tau, 2 tau, 3 tau`` for each control ``c`` whose step is collision-free,
@@ -32,17 +32,23 @@ from .value_function import LOOKAHEAD_STEPS  # the same horizons as ValueFunctio
 
 N_CHECKED = 5  # near the goal: the best candidates whose onward manoeuvre is checked
 SPEEDS = (1.0, 0.75, 0.5, 0.25)  # reduced speeds of the bang-bang candidates near the goal
+TURNS = (-0.75, -0.5, -0.25, 0.25, 0.5, 0.75)  # intermediate turning rates at full speed near the goal
 
 
 def exact_candidates(control_set: np.ndarray, controls: str) -> np.ndarray:
     """The fixed candidates near the goal: the control set's corners and edges (first, in the
-    control set's order), and (for the box car, which may drive slower) the same at reduced
-    speeds."""
+    control set's order), then, for the last two steps into the goal set, full speed with the
+    turning rate at ``TURNS`` and (for the box car, which may drive slower) the corners and
+    edges at reduced speeds."""
     base = np.asarray(control_set, dtype=float)
-    if controls != "box":
-        return base
-    moving = base[np.any(base != 0, axis=1)]
-    return np.concatenate([base] + [s * moving for s in SPEEDS[1:]])
+    speeds = np.unique(base[:, 0])
+    speeds = speeds[speeds != 0]
+    turning = np.array([(v, w) for v in speeds for w in TURNS])
+    parts = [base, turning]
+    if controls == "box":
+        moving = base[np.any(base != 0, axis=1)]
+        parts += [s * moving for s in SPEEDS[1:]]
+    return np.concatenate(parts)
 
 
 @njit(cache=True, inline="always")
@@ -186,7 +192,7 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, u, grid, c
         if k >= 0:
             gx, gy, gt = targets[k, 0], targets[k, 1], targets[k, 2]
             av, aw, fv, fw = _path_controls(x, y, theta, gx, gy, gt, dubins, W, d, dt)
-            # the slower candidates serve to stop inside the goal set: only within two steps of it
+            # the finer candidates serve to end inside the goal set: only within two steps of it
             n = candidates.shape[0] if free_time(x, y, theta, gx, gy, gt, dubins, W, d) <= 2.0 * dt else controls.shape[0]
             cv = np.empty(n + 2)
             cw = np.empty(n + 2)
