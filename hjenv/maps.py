@@ -8,11 +8,11 @@ the ROS ``map_server`` convention (a YAML file with ``image``, ``resolution``, `
     >>> m = load_map("parallel_parking")                  # built in
     >>> m = load_map({"bounds": [-1, 1, -1, 1], "goals": [[0.5, 0.5, 0]],
     ...               "obstacles": [[[0, 0], [0.2, 0], [0.2, 0.2], [0, 0.2]]]})
-    >>> m = load_map("examples/two_rooms.yaml")           # doctest: +SKIP
+    >>> m = load_map("examples/warehouse.yaml")           # doctest: +SKIP
 
 The file format (JSON, or the same keys in YAML)::
 
-    name: two-rooms                      # optional (default: the file's stem)
+    name: warehouse                      # optional (default: the file's stem)
     bounds: [xmin, xmax, ymin, ymax]     # the walls (an occupancy grid's default: its extent)
     obstacles:                           # polygons: vertex lists, or exterior + holes
       - [[0.1, -0.6], [0.2, -0.6], [0.2, 0.3], [0.1, 0.3]]
