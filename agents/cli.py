@@ -11,7 +11,6 @@ import numpy as np
 
 
 def _solve(args) -> int:
-    from hjenv.maps import load_map
     from planners import Goal, free_space_time, solve
 
     m = args.map

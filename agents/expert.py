@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 
-import gymnasium as gym
 import numpy as np
 
 from planners import free_space_time
@@ -139,10 +138,7 @@ class HJExpert:
         n = len(poses)
         prev_v, prev_w, has_prev = np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
         for slot in range(n):
-            # the previous action counts only if this pose is where it led (same episode)
-            last = self._last.get(slot)
-            if last is not None and np.abs(last[0][:2] - poses[slot, :2]).max() < 1e-4 and abs(math.sin(last[0][2] - poses[slot, 2])) < 1e-4:
-                prev_v[slot], prev_w[slot], has_prev[slot] = last[1][0], last[1][1], True
+            prev_v[slot], prev_w[slot], has_prev[slot] = self._previous(slot, *poses[slot].tolist())
         gids = self._goal_indices(goals)
         actions = np.empty((n, 2))
         for gid in np.unique(gids):
@@ -156,17 +152,21 @@ class HJExpert:
         actions = actions.astype(np.float32)
         return (actions if batched else actions[0]), state
 
+    def _previous(self, slot: int, x: float, y: float, theta: float) -> tuple[float, float, bool]:
+        """The last action of VecEnv index ``slot``, ``(v, omega, True)``, if the car is where it
+        led (the same episode), else ``(0, 0, False)``."""
+        last = self._last.get(slot)
+        if last is not None and abs(last[0][0] - x) < 1e-4 and abs(last[0][1] - y) < 1e-4 and abs(math.sin(last[0][2] - theta)) < 1e-4:
+            return float(last[1][0]), float(last[1][1]), True
+        return 0.0, 0.0, False
+
     def _one(self, pose, goal) -> np.ndarray:
         """One observation's action, in plain floats (numpy's per-call costs dominate here)."""
         x, y, theta = float(pose[0]), float(pose[1]), float(pose[2])
         gid = 0
         if len(self.env.goals) > 1:
             gid = int(self._goal_indices(np.asarray(goal, dtype=float)[None, :])[0])
-        last = self._last.get(0)
-        prev_v, prev_w, has_prev = 0.0, 0.0, False
-        if last is not None and abs(last[0][0] - x) < 1e-4 and abs(last[0][1] - y) < 1e-4 and abs(math.sin(last[0][2] - theta)) < 1e-4:
-            prev_v, prev_w, has_prev = float(last[1][0]), float(last[1][1]), True
-        v, w = expert_control(x, y, theta, prev_v, prev_w, has_prev, *self.policy_args(gid))
+        v, w = expert_control(x, y, theta, *self._previous(0, x, y, theta), *self.policy_args(gid))
         car = self.env.car
         (v_lo, w_lo), (v_hi, w_hi) = self._bounds
         end = flow_pose(x, y, theta, min(max(v, v_lo), v_hi), min(max(w, w_lo), w_hi), self.env.dt, car.W, car.d)

@@ -43,7 +43,7 @@ import shapely
 import shapely.affinity
 
 from planners import Grid, Workspace
-from planners.workspace import as_polygon, polygon_spec
+from planners.workspace import polygon_spec
 
 MAP_KEYS = {"name", "bounds", "obstacles", "goals", "starts", "grid_shape", "description"}
 ROS_KEYS = {"image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode"}

@@ -6,9 +6,10 @@ Two regimes, as :class:`agents.expert.HJExpert` documents them:
   one of the goal set's sampled poses is collision-free, it is optimal, and the control is the
   candidate whose step ends in the goal set, or else leaves the least exact time to that pose
   with a collision-free manoeuvre after it. The candidates are what an optimal control can be:
-  the corners and edges of the control set (bang-bang), within two steps of the goal set also
-  intermediate turning rates and the bang-bang controls at reduced speed (to end inside it), the manoeuvre's first segment scaled to end with the step, and the
-  manoeuvre's average control over the step (where a switch falls inside it).
+  the corners and edges of the control set (bang-bang), the manoeuvre's first segment scaled to
+  end with the step, its average control over the step (where a switch falls inside it), and
+  within two steps of the goal set also intermediate turning rates and the bang-bang controls at
+  reduced speed (to end inside it).
 * **Elsewhere**: the lookahead minimiser on the value function, ``min_h [h c + u(flow(s, c,
   h))]`` over ``h = tau, 2 tau, 3 tau`` for each control ``c`` whose step is collision-free,
   with hysteresis against reversing on near-ties, and never the exact reverse of the previous

@@ -24,21 +24,16 @@ def as_polygon(spec, what: str = "obstacle") -> shapely.Polygon:
     Raises ``ValueError`` naming ``what`` and the reason where the polygon is not simple (a
     self-intersecting outline, a hole outside its exterior) or has no area.
     """
+    if isinstance(spec, dict) and (set(spec) - {"exterior", "holes"} or "exterior" not in spec):
+        raise ValueError(f"{what} as a mapping needs 'exterior' (and optionally 'holes'), got keys {sorted(spec)}")
     try:
         if isinstance(spec, shapely.Polygon):
             poly = spec
         elif isinstance(spec, dict):
-            unknown = set(spec) - {"exterior", "holes"}
-            if unknown or "exterior" not in spec:
-                raise ValueError(f"{what} as a mapping needs 'exterior' (and optionally 'holes'), got keys {sorted(spec)}")
             poly = shapely.Polygon(spec["exterior"], spec.get("holes") or None)
         else:
             poly = shapely.Polygon(spec)
-    except (TypeError, AttributeError, shapely.errors.GEOSException) as err:
-        raise ValueError(f"{what} must be a sequence of (x, y) points, got {spec!r}") from err
-    except ValueError as err:
-        if str(err).startswith(what):
-            raise
+    except (TypeError, ValueError, AttributeError, shapely.errors.GEOSException) as err:
         raise ValueError(f"{what} must be a sequence of (x, y) points, got {spec!r}") from err
     if poly.is_empty or not poly.is_valid or poly.area <= 0:
         reason = shapely.is_valid_reason(poly) if not poly.is_empty else "empty"

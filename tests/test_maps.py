@@ -8,7 +8,6 @@ import pytest
 import shapely
 from PIL import Image
 
-import hjenv
 from hjenv.maps import Map, box, builtin_maps, load_map, occupancy_polygons
 from hjenv.parking_lot import BOUNDS, TEST_SEEDS, TRAIN_SEEDS, parking_lot
 from planners import Car, Goal, Problem
