@@ -6,7 +6,8 @@ Options: ``--quick`` (small grids), ``--paper-size N`` (the paper scheme on N^3,
 median, since a shared machine's speed varies from run to run), ``--against DIR`` (also time
 the semi-Lagrangian scheme on 101 x 101 x 72 and 161 x 161 x 96 and the paper scheme on N^3 with
 the checkout in DIR, e.g. ``git worktree add DIR <commit>``, alternating with this one in fresh
-processes, and print the ratios).
+processes, and print each one's least and median seconds and its errors on the same starts, the
+semi-Lagrangian grids also with exact values only within 0.1 s of the goal: the scheme alone).
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import os
 import platform
 import subprocess
 import sys
+import tempfile
 import time
 
 import numba
@@ -58,7 +60,7 @@ def timed_solve(repeat, *args, **kwargs):
 
 def row(name, shape, vf, seconds, rel):
     i = vf.info
-    ns = 1e9 * (min(seconds) - i.mask_seconds - i.seed_seconds) / max(i.node_updates, 1)
+    ns = 1e9 * (min(seconds) - i.mask_seconds - i.seed_seconds - getattr(i, "factor_seconds", 0.0)) / max(i.node_updates, 1)
     timing = f"{min(seconds):.2f} / {np.median(seconds):.2f}"
     print(f"{name:<16} {'x'.join(map(str, shape)):>12} {i.iterations:>6} {timing:>13} "
           f"{ns:>9.1f} {100 * rel[0]:>+9.2f}% {100 * rel[1]:>+9.2f}%")
@@ -66,32 +68,45 @@ def row(name, shape, vf, seconds, rel):
 
 SIDE_BY_SIDE = """
 import json, sys
+import numpy as np
 sys.path.insert(0, sys.argv[1])
 from planners import Car, Grid, solve
-scheme, shape = sys.argv[2], tuple(int(v) for v in sys.argv[3].split("x"))
+scheme, shape, seed_horizon = sys.argv[2], tuple(int(v) for v in sys.argv[3].split("x")), float(sys.argv[4])
 solve(Car(), Grid((21, 21, 8)), scheme=scheme, quiet=True)  # compile outside the timing
-info = solve(Car(), Grid(shape), goal=(0.5, 0.5, 0.0), scheme=scheme, quiet=True).info
-print(json.dumps([info.iterations, info.seconds]))
+kwargs = {} if seed_horizon < 0 else {"seed_horizon": seed_horizon}
+vf = solve(Car(), Grid(shape), goal=(0.5, 0.5, 0.0), scheme=scheme, quiet=True, **kwargs)
+starts = np.load(sys.argv[5])
+print(json.dumps([vf.info.iterations, vf.info.seconds, vf.time_to_go(*starts.T).tolist()]))
 """
 
 
-def side_by_side(other, scheme, shape, repeat):
+def side_by_side(other, scheme, shape, repeat, starts, seed_horizon=-1.0):
     """``scheme`` on the free-space problem on ``shape`` with the checkouts ``other`` and this
-    one, alternately, each solve in a fresh process."""
+    one, alternately, each solve in a fresh process: seconds, and errors at ``starts``.
+    ``seed_horizon`` < 0: each checkout's default."""
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     seconds = {other: [], here: []}
+    rel = {}
     grid = "x".join(map(str, shape))
-    for _ in range(repeat):
-        for root in seconds:
-            out = subprocess.run([sys.executable, "-c", SIDE_BY_SIDE, root, scheme, grid], cwd=os.path.dirname(root),
-                                 capture_output=True, text=True, check=True)
-            passes, s = json.loads(out.stdout.strip().splitlines()[-1])
-            seconds[root].append(s)
-            print(f"  {root}: {scheme} {grid}: {passes} passes, {s:.2f} s", flush=True)
+    exact = free_space_time(Car(), starts, np.array(GOAL))
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "starts.npy")
+        np.save(path, starts)
+        for _ in range(repeat):
+            for root in seconds:
+                out = subprocess.run([sys.executable, "-c", SIDE_BY_SIDE, root, scheme, grid, str(seed_horizon), path],
+                                     cwd=os.path.dirname(root), capture_output=True, text=True, check=True)
+                passes, s, u = json.loads(out.stdout.strip().splitlines()[-1])
+                seconds[root].append(s)
+                rel[root] = (np.array(u) - exact) / exact
+                print(f"  {root}: {scheme} {grid}: {passes} passes, {s:.2f} s", flush=True)
+    what = scheme if seed_horizon < 0 else f"{scheme} (seed_horizon {seed_horizon:g})"
+    for root, t in seconds.items():
+        r = rel[root]
+        print(f"{what} {grid}: {root} least {min(t):.2f} s, median {np.median(t):.2f} s; error mean {100 * r.mean():+.2f}%, "
+              f"p95 {100 * np.percentile(r, 95):+.2f}%, min {100 * r.min():+.2f}%")
     (a, ta), (b, tb) = seconds.items()
-    print(f"{scheme} {grid}: {a} least {min(ta):.2f} s, median {np.median(ta):.2f} s; {b} least {min(tb):.2f} s, "
-          f"median {np.median(tb):.2f} s; ratio of the least {min(ta) / min(tb):.2f}, of the medians "
-          f"{np.median(ta) / np.median(tb):.2f}")
+    print(f"  ratio of the least {min(ta) / min(tb):.2f}, of the medians {np.median(ta) / np.median(tb):.2f}")
 
 
 def main(argv=None):
@@ -122,8 +137,10 @@ def main(argv=None):
         vf, seconds = timed_solve(args.repeat, car, Grid(shape), goal=GOAL, scheme="paper")
         row("paper", shape, vf, seconds, errors(vf, car, starts))
     if args.against:
-        for scheme, shape in (("semi_lagrangian", (101, 101, 72)), ("semi_lagrangian", (161, 161, 96)), ("paper", (args.paper_size,) * 3)):
-            side_by_side(os.path.abspath(args.against), scheme, shape, args.repeat)
+        for scheme, shape, horizon in (("semi_lagrangian", (101, 101, 72), -1.0), ("semi_lagrangian", (101, 101, 72), 0.1),
+                                       ("semi_lagrangian", (161, 161, 96), -1.0), ("semi_lagrangian", (161, 161, 96), 0.1),
+                                       ("paper", (args.paper_size,) * 3, -1.0)):
+            side_by_side(os.path.abspath(args.against), scheme, shape, args.repeat if horizon < 0 else 1, starts, horizon)
     try:
         import hj_reachability  # noqa: F401
 

@@ -6,26 +6,41 @@ set) and the shortest collision-free Reeds-Shepp path of the rear axle that OMPL
 (an upper bound, each query in a process of its own, the path checked every millimetre after
 simplifying). Starts whose free-space path to the set is collision-free have an exact value: the
 lower bound; the others are where the scheme alone decides. Prints the machine and a table of
-``u / upper`` and ``u / lower`` (median, p90, max) for both kinds of start.
+``u / exact`` and ``u / upper`` (median / p90 / max), the least ``u / lower`` (below 1 the solver
+undercuts the free-space time, which cannot be), and the starts with ``u = inf`` although OMPL
+found a path.
 
-    python benchmarks/bench_truth.py                      # the four scenarios, 50 random starts
+The random starts are drawn without the solver, so ``--against DIR`` (another checkout, e.g.
+``git worktree add DIR <commit>``) evaluates that version's solve on the same starts against the
+same OMPL paths, in a fresh process, row beside row. OMPL's answers are kept in ``--truth-cache``
+(default ``runs/truth-cache.json``), keyed by scenario, start, time limit and seed.
+
+    python benchmarks/bench_truth.py                      # every built-in map and post_and_bar, 50 random starts
     python benchmarks/bench_truth.py --quick              # small grids, few starts, short queries
-    python benchmarks/bench_truth.py --scenarios parallel_parking --time-limit 5
+    python benchmarks/bench_truth.py --scenarios parallel_parking --against ../main-before
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import platform
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numba
 import numpy as np
 
 from hjenv.maps import builtin_maps
-from planners import Car, Goal, Problem, free_space_path, solve
+from planners import Car, Goal, Problem, Workspace, free_space_path, free_space_time
+from planners.atomic import atomic_write
 from planners.truth import best_path
+
+POSITION_TOL, HEADING_TOL = 0.02, 0.1
 
 
 def dense_goal_samples(goal: Goal, n_angle: int = 64, n_radius: int = 5, n_heading: int = 21) -> np.ndarray:
@@ -42,74 +57,154 @@ def dense_goal_samples(goal: Goal, n_angle: int = 64, n_radius: int = 5, n_headi
 def free_space_bound(problem: Problem, start, samples: np.ndarray) -> tuple[float, bool]:
     """The free-space time from ``start`` to the nearest sample (``~`` the set's lower bound),
     and whether that path is collision-free (then it is the exact value, up to the sampling)."""
-    from planners import free_space_time
-
     times = free_space_time(problem.car, np.asarray(start)[None, :], samples)
     n = int(np.argmin(times))
     clear = problem.rows_clear(start, free_space_path(problem.car, np.asarray(start), samples[n]))
     return float(times[n]), clear
 
 
-def random_starts(problem: Problem, vf, n: int, seed: int, min_time: float = 0.25) -> np.ndarray:
+def random_starts(problem: Problem, samples: np.ndarray, n: int, seed: int, box, min_time: float = 0.25) -> np.ndarray:
+    """``n`` admissible poses in ``box`` (x0, x1, y0, y1) outside the goal set at least
+    ``min_time`` from it in free space; drawn without the solver, so every version is judged on
+    the same ones."""
     rng = np.random.default_rng(seed)
-    x0, x1, y0, y1 = problem.workspace.bounds
+    x0, x1, y0, y1 = box
     out = []
     while len(out) < n:
         s = np.array([rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(-np.pi, np.pi)])
-        if problem.admissible(*s) and not problem.reached(*s) and min_time <= vf.time_to_go(*s) < np.inf:
+        if problem.admissible(*s) and not problem.reached(*s) and free_space_time(problem.car, s[None], samples).min() >= min_time:
             out.append(s)
     return np.array(out).reshape(-1, 3)
 
 
-def summary(ratios: list[float]) -> str:
-    if not ratios:
+# A point goal with obstacles beside it: a post 0.05 behind the parked car's rear bumper and a
+# bar above it (the solver factors point goals; the maps' goal sets it does not).
+POST_AND_BAR = {"goal": [0.5, 0.5, 0.0], "obstacles": [[[0.36, 0.49], [0.38, 0.49], [0.38, 0.51], [0.36, 0.51]],
+                                                      [[0.3, 0.59], [0.7, 0.59], [0.7, 0.61], [0.3, 0.61]]],
+                "shape": [101, 101, 72], "box": [0.0, 0.9, 0.1, 0.9]}
+SCENES = sorted(builtin_maps()) + ["post_and_bar"]
+
+
+def scene_spec(name: str) -> dict:
+    """What a solve needs to build the scene's problem, in JSON (for another checkout too)."""
+    if name == "post_and_bar":
+        return dict(POST_AND_BAR)
+    return {"map": name, "goal_set": [POSITION_TOL, HEADING_TOL]}
+
+
+def scenario_problem(name: str) -> tuple[Problem, np.ndarray, tuple]:
+    """The scene's problem, its named starts and the box random starts are drawn in."""
+    spec = scene_spec(name)
+    if "map" in spec:
+        sc = builtin_maps()[name]
+        goal = Goal(*sc.goals[0], *spec["goal_set"])
+        return Problem(Car(), sc.workspace(), goal), np.array(list(sc.starts.values())).reshape(-1, 3), sc.workspace().bounds
+    workspace = Workspace(obstacles=tuple(tuple(map(tuple, o)) for o in spec["obstacles"]))
+    return Problem(Car(), workspace, Goal(*spec["goal"])), np.zeros((0, 3)), tuple(spec["box"])
+
+
+def truth(name: str, n_random: int, time_limit: float, seed: int, cache: dict) -> list[dict]:
+    """Per start: the lower bound, whether its path is clear, and OMPL's best path (blocked starts)."""
+    problem, named, box = scenario_problem(name)
+    samples = dense_goal_samples(problem.goal)
+    starts = np.concatenate([named, random_starts(problem, samples, n_random, seed, box)])
+    rows = []
+    for s in starts:
+        key = json.dumps([name, [round(float(v), 12) for v in s], time_limit, seed])
+        if key not in cache:
+            low, clear = free_space_bound(problem, s, samples)
+            upper = None if clear else best_path(problem, s, time_limit=time_limit, seed=seed).length
+            cache[key] = {"start": s.tolist(), "lower": low, "clear": bool(clear), "upper": upper}
+        rows.append(cache[key])
+    return rows
+
+
+SOLVE = """
+import json, sys
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+from hjenv.maps import builtin_maps
+from planners import Car, Goal, Grid, Workspace, solve
+spec, shape = json.loads(sys.argv[2]), sys.argv[3]
+if "map" in spec:
+    sc = builtin_maps()[spec["map"]]
+    goal, workspace = Goal(*sc.goals[0], *spec["goal_set"]), sc.workspace()
+    grid = sc.grid(tuple(int(v) for v in shape.split("x")) if shape != "-" else None)
+else:
+    goal = tuple(spec["goal"])
+    workspace = Workspace(obstacles=tuple(tuple(map(tuple, o)) for o in spec["obstacles"]))
+    grid = Grid(tuple(int(v) for v in shape.split("x")) if shape != "-" else tuple(spec["shape"]))
+solve(Car(), Grid((21, 21, 8), grid.xlim, grid.ylim), goal=goal, workspace=workspace, quiet=True)  # compile
+vf = solve(Car(), grid, goal=goal, workspace=workspace, quiet=True)
+starts = np.load(sys.argv[4])
+print(json.dumps({"grid": "x".join(map(str, grid.shape)), "seconds": vf.info.seconds, "u": vf.time_to_go(*starts.T).tolist()}))
+"""
+
+
+def solve_at(root: str, name: str, shape: str, starts: np.ndarray) -> dict:
+    """The time-to-go at ``starts`` of the checkout at ``root``, solved in a fresh process."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "starts.npy")
+        np.save(path, starts)
+        out = subprocess.run([sys.executable, "-c", SOLVE, root, json.dumps(scene_spec(name)), shape, path],
+                             cwd=os.path.dirname(root), capture_output=True, text=True)
+    if out.returncode:
+        raise RuntimeError(f"the solve with {root} failed:\n{out.stderr[-2000:]}")
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def summary(ratios) -> str:
+    if not len(ratios):
         return "-"
     r = np.asarray(ratios)
     return f"{np.median(r):.3f} / {np.percentile(r, 90):.3f} / {r.max():.3f}"
 
 
-def main() -> None:
+def row(name: str, version: str, result: dict, rows: list[dict]) -> str:
+    u = np.array(result["u"])
+    lower = np.array([r["lower"] for r in rows])
+    clear = np.array([r["clear"] for r in rows])
+    upper = np.array([np.inf if r["upper"] is None else r["upper"] for r in rows])
+    found = ~clear & np.isfinite(upper)
+    finite = np.isfinite(u)
+    unreached = int((found & ~finite).sum())
+    least = np.min(u[finite] / lower[finite]) if finite.any() else np.nan
+    return (f"| {name} | {version} | {result['grid']} | {result['seconds']:.1f} | {clear.sum()} / {(~clear).sum()} | "
+            f"{summary(u[clear & finite] / lower[clear & finite])} | {summary(u[found & finite] / upper[found & finite])} | "
+            f"{least:.3f} | {unreached} | {int((~clear & ~np.isfinite(upper)).sum())} |")
+
+
+def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--scenarios", nargs="+", default=sorted(builtin_maps()), choices=sorted(builtin_maps()))
+    parser.add_argument("--scenarios", nargs="+", default=SCENES, choices=SCENES)
     parser.add_argument("--starts", type=int, default=50, help="random starts per scenario (default 50)")
     parser.add_argument("--time-limit", type=float, default=3.0, help="seconds per OMPL query (default 3)")
     parser.add_argument("--grid", default=None, help="NXxNYxNT for every scenario (default: each scenario's own)")
     parser.add_argument("--quick", action="store_true", help="81x81x48 grids, 5 starts, 1 s queries")
     parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args()
+    parser.add_argument("--against", help="another checkout of this project, solved on the same starts")
+    parser.add_argument("--truth-cache", type=Path, default=Path("runs/truth-cache.json"))
+    args = parser.parse_args(argv)
     if args.quick:
         args.starts, args.time_limit, args.grid = 5, 1.0, "81x81x48"
-    shape = tuple(int(v) for v in args.grid.split("x")) if args.grid else None
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    versions = {"this": here} | ({f"against {args.against}": os.path.abspath(args.against)} if args.against else {})
+    cache = json.loads(args.truth_cache.read_text()) if args.truth_cache.exists() else {}
     print(f"machine: {platform.node()} {platform.machine()} {os.cpu_count()} cores, numba {numba.__version__} "
           f"threads {numba.get_num_threads()}, {time.strftime('%Y-%m-%d %H:%M')}")
-    print("u / upper: the solver against OMPL AORRTC's best path; u / lower: against the free-space time")
-    print("(median / p90 / max; starts with a clear free path have an exact value, the lower bound)\n")
-    print("| scenario | grid | starts clear / blocked | clear: u / exact | blocked: u / upper | blocked: u / lower | no path found |")
-    print("|---|---|---|---|---|---|---|")
-    car = Car()
+    print(f"the maps' goal sets ({POSITION_TOL}, {HEADING_TOL}), post_and_bar's point goal; OMPL AORRTC {args.time_limit:g} s per query, seed {args.seed}; "
+          "ratios median / p90 / max")
+    print("u / exact: starts with a clear free path; u / upper: blocked starts against OMPL's best path; "
+          "least u / lower: against the free-space time (never below 1); u = inf: blocked starts OMPL found a path from\n")
+    print("| scenario | version | grid | solve s | starts clear / blocked | u / exact | u / upper | least u / lower | u = inf | no path found |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for name in args.scenarios:
-        sc = builtin_maps()[name]
-        goal = Goal(*sc.goals[0], position_tol=0.02, heading_tol=0.1)
-        problem = Problem(car, sc.workspace(), goal)
-        grid = sc.grid(shape)
-        vf = solve(car, grid, goal=goal, workspace=problem.workspace, quiet=True)
-        starts = np.concatenate([np.array(list(sc.starts.values())).reshape(-1, 3), random_starts(problem, vf, args.starts, args.seed)])
-        samples = dense_goal_samples(goal)
-        exact, upper, lower, missing = [], [], [], 0
-        for s in starts:
-            u = float(vf.time_to_go(*s))
-            low, clear = free_space_bound(problem, s, samples)
-            if clear:
-                exact.append(u / low)
-                continue
-            lower.append(u / low)
-            found = best_path(problem, s, time_limit=args.time_limit, seed=args.seed)
-            if np.isfinite(found.length):
-                upper.append(u / found.length)
-            else:
-                missing += 1
-        print(f"| {name} | {'x'.join(map(str, grid.shape))} | {len(exact)} / {len(lower)} | {summary(exact)} | "
-              f"{summary(upper)} | {summary(lower)} | {missing} |", flush=True)
+        rows = truth(name, args.starts, args.time_limit, args.seed, cache)
+        with atomic_write(args.truth_cache) as f:
+            f.write(json.dumps(cache).encode())
+        starts = np.array([r["start"] for r in rows])
+        for version, root in versions.items():
+            print(row(name, version, solve_at(root, name, args.grid or "-", starts), rows), flush=True)
 
 
 if __name__ == "__main__":

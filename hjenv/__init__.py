@@ -2,7 +2,8 @@
 
 ``import hjenv`` registers the ids below (idempotently); ``gym.make("hjenv:HJCar-v0")`` works
 without importing first. Every id takes ``map=`` (a built-in name, a map file, an occupancy grid
-YAML, a dict or a :class:`Map`; see :mod:`hjenv.maps`).
+YAML, a dict or a :class:`Map`; see :mod:`hjenv.maps`) and ``level=`` (``"reach"``, ``"near"``,
+``"park"`` or the default ``"precise"``; see :mod:`hjenv.levels`).
 
 =========================== ============================================
 id                          map
@@ -21,6 +22,7 @@ from gymnasium.envs.registration import register, registry
 
 from .car_env import HJCarEnv
 from .goal_env import HJCarGoalEnv
+from .levels import LEVELS, Level
 from .maps import Map, builtin_maps, load_map
 from .parking_lot import parking_lot
 from .parking_lot_env import HJCarParkingLotEnv
@@ -41,5 +43,5 @@ for _id, (_entry, _map) in ENV_IDS.items():
     if _id not in registry:
         register(id=_id, entry_point=_entry, max_episode_steps=MAX_EPISODE_STEPS, kwargs={} if _map is None else {"map": _map})
 
-__all__ = ["ENV_IDS", "HJCarEnv", "HJCarGoalEnv", "HJCarParkingLotEnv", "MAX_EPISODE_STEPS", "Map", "builtin_maps",
-           "load_map", "parking_lot"]
+__all__ = ["ENV_IDS", "HJCarEnv", "HJCarGoalEnv", "HJCarParkingLotEnv", "LEVELS", "Level", "MAX_EPISODE_STEPS", "Map",
+           "builtin_maps", "load_map", "parking_lot"]

@@ -13,6 +13,7 @@ from planners import Car, Goal, Problem, geometry, interpolation
 
 from .cache import cached_value_function
 from .physics import CollisionWorld
+from .levels import DEFAULT_LEVEL, get_level
 from .maps import Map, load_map
 
 
@@ -50,7 +51,8 @@ class HJCarEnv(gym.Env):
 
     ## Rewards
 
-    ``reward_mode="time"`` (default): ``-dt`` every step; ``-collision_penalty`` more on a collision.
+    ``reward_mode="time"`` (default): ``-dt`` every step; ``-collision_penalty`` more on a collision;
+    both times ``reward_scale`` (default 1).
     The return of a successful episode is minus its duration. The penalty (10) exceeds the cost
     of a whole truncated episode (400 steps of 0.02 = 8): with 1, ending the episode on a wall
     beats driving on, and PPO learned exactly that (every held-out episode a collision).
@@ -60,8 +62,8 @@ class HJCarEnv(gym.Env):
 
     ## Starting State
 
-    A random admissible pose at least ``min_start_time`` (optimal time-to-go) from the goal,
-    drawn with ``self.np_random``; or ``reset(options={"start": (x, y, theta)})``, which must be
+    A random admissible pose whose optimal time-to-go lies between ``min_start_time`` and
+    ``max_start_time``, drawn with ``self.np_random``; or ``reset(options={"start": (x, y, theta)})``, which must be
     inside the walls, admissible and able to reach the goal (finite time-to-go), else
     ``ValueError``. With several goals in the map one is drawn too, or chosen by
     ``options={"goal_index": i}``.
@@ -78,8 +80,14 @@ class HJCarEnv(gym.Env):
     ## Arguments
 
     ``gym.make("HJCar-v0", map="obstacles", goal_index=None, car=None, grid_shape=None,
-    dt=0.02, position_tol=0.02, heading_tol=0.1, reward_mode="time", collision_penalty=10.0,
-    n_rays=0, ray_length=0.5, margin=0.0, min_start_time=0.25, render_mode=None, render_field=False)``
+    dt=None, position_tol=None, heading_tol=None, reward_mode="time", collision_penalty=10.0,
+    n_rays=0, ray_length=0.5, margin=0.0, min_start_time=None, render_mode=None,
+    render_field=False, level="precise", max_start_time=None, reward_scale=1.0)``
+
+    * ``level``: ``"reach"``, ``"near"``, ``"park"`` or ``"precise"`` (see :mod:`hjenv.levels`):
+      the goal set (``position_tol``, ``heading_tol``), how far random starts may lie
+      (``max_start_time``) and the control step ``dt``, each unless given explicitly. The
+      default ``"precise"`` is 2 cm, 0.1 rad, any start, ``dt = 0.02``.
 
     * ``map``: a built-in map (``"free"``, ``"obstacles"``, ``"parallel_parking"``,
       ``"narrow_spot"``, ``"pocket"``), a JSON or YAML map file, a ROS ``map_server`` occupancy
@@ -92,8 +100,11 @@ class HJCarEnv(gym.Env):
       diameter, so a good policy can stop inside it.
     * ``margin``: safety margin: obstacles grow and walls move in by this much, for the solver,
       the collisions and the expert alike.
-    * ``min_start_time``: random starts lie at least this optimal time from the goal (0.25 s is
-      12.5 steps). An episode of n steps can only take whole steps, so its achieved / optimal
+    * ``reward_scale``: every reward is multiplied by this (``1 / dt`` makes a step cost 1, the
+      scale most RL algorithms' defaults are tuned for; returns are then minus the duration in
+      steps).
+    * ``min_start_time``: random starts lie at least this optimal time from the goal (default
+      the larger of 0.25 s and 5 steps; 0.25 s is 12.5 steps of 0.02). An episode of n steps can only take whole steps, so its achieved / optimal
       time is quantised by up to 1/n: a start 7 steps away that needs 8 scores 1.14 whatever
       the policy. 0 allows any start outside the goal region.
     * ``render_field``: draw the time-to-go at the car's heading as background.
@@ -109,23 +120,33 @@ class HJCarEnv(gym.Env):
         goal_index: int | None = None,
         car: dict | None = None,
         grid_shape: tuple[int, int, int] | None = None,
-        dt: float = 0.02,
-        position_tol: float = 0.02,
-        heading_tol: float = 0.1,
+        dt: float | None = None,
+        position_tol: float | None = None,
+        heading_tol: float | None = None,
         reward_mode: str = "time",
         collision_penalty: float = 10.0,
         n_rays: int = 0,
         ray_length: float = 0.5,
         margin: float = 0.0,
-        min_start_time: float = 0.25,
+        min_start_time: float | None = None,
         render_mode: str | None = None,
         render_field: bool = False,
+        level: str = DEFAULT_LEVEL,
+        max_start_time: float | None = None,
+        reward_scale: float = 1.0,
     ):
+        self.level = get_level(level)
+        dt = self.level.dt if dt is None else dt
+        position_tol = self.level.position_tol if position_tol is None else position_tol
+        heading_tol = self.level.heading_tol if heading_tol is None else heading_tol
+        max_start_time = self.level.max_start_time if max_start_time is None else max_start_time
+        if min_start_time is None and isinstance(dt, (int, float, np.integer, np.floating)):
+            min_start_time = max(0.25, 5 * float(dt))
         if reward_mode not in ("time", "shaped"):
             raise ValueError(f"reward_mode must be 'time' or 'shaped', got {reward_mode!r}")
         for name, value, low in (("dt", dt, 0.0), ("position_tol", position_tol, None), ("heading_tol", heading_tol, None),
                                  ("collision_penalty", collision_penalty, None), ("ray_length", ray_length, 0.0),
-                                 ("min_start_time", min_start_time, None)):
+                                 ("min_start_time", min_start_time, None), ("reward_scale", reward_scale, 0.0)):
             if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) or not np.isfinite(value) \
                     or value < 0 or (low is not None and value <= low):
                 raise ValueError(f"{name} must be a finite number {'>' if low is not None else '>='} 0, got {value!r}")
@@ -138,6 +159,11 @@ class HJCarEnv(gym.Env):
         self.car = car if isinstance(car, Car) else Car(**(car or {}))
         self.dt = float(dt)
         self.min_start_time = float(min_start_time)
+        if isinstance(max_start_time, bool) or not isinstance(max_start_time, (int, float, np.integer, np.floating)) \
+                or not max_start_time > self.min_start_time:
+            raise ValueError(f"max_start_time must be a number > min_start_time={self.min_start_time}, got {max_start_time!r}")
+        self.max_start_time = float(max_start_time)
+        self.reward_scale = float(reward_scale)
         self.reward_mode = reward_mode
         self.collision_penalty = float(collision_penalty)
         self.n_rays = int(n_rays)
@@ -267,11 +293,11 @@ class HJCarEnv(gym.Env):
         for _ in range(10000):
             s = np.array([self.np_random.uniform(x0, x1), self.np_random.uniform(y0, y1), self.np_random.uniform(-math.pi, math.pi)])
             u = self.time_to_go(*s)
-            if np.isfinite(u) and u >= self.min_start_time and not self.goal.contains(*s) and not self.problem.collides(*s):
+            if math.isfinite(u) and self.min_start_time <= u <= self.max_start_time and not self.goal.contains(*s) and not self.problem.collides(*s):
                 return s
         raise RuntimeError(
-            f"found no admissible start with finite time-to-go of at least min_start_time={self.min_start_time} "
-            "in 10000 draws"
+            f"found no admissible start with time-to-go in [min_start_time, max_start_time] = "
+            f"[{self.min_start_time}, {self.max_start_time}] in 10000 draws"
         )
 
     def _action(self, action) -> tuple[float, float]:
@@ -302,6 +328,7 @@ class HJCarEnv(gym.Env):
         reward = -self.dt - (self.collision_penalty if collision else 0.0)
         if self.reward_mode == "shaped":
             reward += self._potential(u_prev) - self._potential(self._u)
+        reward *= self.reward_scale
         if self.render_mode == "human":
             self.render()
         return self._observation(), float(reward), success or collision, False, self._info(success, collision)

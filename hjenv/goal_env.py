@@ -35,8 +35,8 @@ class HJCarGoalEnv(HJCarEnv):
     ## Rewards
 
     ``compute_reward(achieved_goal, desired_goal, info)``: ``0`` where :meth:`goal_reached`, else
-    ``-dt``; ``-collision_penalty`` more where ``info["collision"]``. ``step`` returns exactly
-    this. Vectorised over leading axes (``info`` an array of dicts). For relabelling, keep the
+    ``-dt``; ``-collision_penalty`` more where ``info["collision"]``; both times
+    ``reward_scale``. ``step`` returns exactly this. Vectorised over leading axes (``info`` an array of dicts). For relabelling, keep the
     infos in the replay buffer (``HerReplayBuffer(copy_info_dict=True)``): without them the
     collision penalty is lost.
 
@@ -48,15 +48,21 @@ class HJCarGoalEnv(HJCarEnv):
 
     Terminates where :meth:`goal_reached` holds for the observed achieved and desired goals
     (the reward's own test, so reward 0 and termination go together) or on a collision;
-    ``max_episode_steps`` truncates.
+    ``max_episode_steps`` truncates. With ``terminate_on_success=False`` only a collision
+    terminates: the episode runs on (reward 0 while in the goal set) until truncated. Train HER
+    on that: its relabelled transitions keep the stored ``done``, so in an env that ends on
+    success a relabelled success is not terminal, and a real success relabelled with another
+    goal is.
 
     ## Arguments
 
-    Those of :class:`HJCarEnv` (``reward_mode`` is not used).
+    Those of :class:`HJCarEnv` (``reward_mode`` is not used), and ``terminate_on_success``
+    (default ``True``).
     """
 
-    def __init__(self, **kwargs):
+    def __init__(self, terminate_on_success: bool = True, **kwargs):
         super().__init__(**kwargs)
+        self.terminate_on_success = bool(terminate_on_success)
         x0, x1, y0, y1 = self.workspace.bounds
         goal_box = spaces.Box(np.array([x0, y0, -1, -1]), np.array([x1, y1, 1, 1]), dtype=np.float64)
         pose_box = spaces.Box(
@@ -88,6 +94,8 @@ class HJCarGoalEnv(HJCarEnv):
     def step(self, action):
         obs, _, terminated, truncated, info = super().step(action)
         reward = float(self.compute_reward(obs["achieved_goal"], obs["desired_goal"], info))
+        if not self.terminate_on_success:
+            terminated = info["collision"]
         return obs, reward, terminated, truncated, info
 
     def compute_reward(self, achieved_goal, desired_goal, info):
@@ -96,4 +104,4 @@ class HJCarGoalEnv(HJCarEnv):
             collision = np.asarray(info.get("collision", False))
         else:
             collision = np.array([bool(i.get("collision", False)) for i in np.asarray(info).ravel()]).reshape(np.shape(info))
-        return np.where(success, 0.0, -self.dt) - self.collision_penalty * collision
+        return self.reward_scale * (np.where(success, 0.0, -self.dt) - self.collision_penalty * collision)

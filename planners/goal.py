@@ -17,7 +17,8 @@ def wrap_angle(a):
 class Goal:
     """The target set ``{|(x, y) - (x_f, y_f)| <= position_tol, |theta - theta_f| <= heading_tol}``.
 
-    With both tolerances 0 it is the single pose ``(x_f, y_f, theta_f)``.
+    With both tolerances 0 it is the single pose ``(x_f, y_f, theta_f)``; with ``heading_tol = pi``
+    any heading will do.
     """
 
     x: float
@@ -32,9 +33,9 @@ class Goal:
             if not np.isfinite(value):
                 raise ValueError(f"Goal.{name} must be finite, got {getattr(self, name)!r}")
             object.__setattr__(self, name, value)
-        if self.position_tol < 0 or not 0 <= self.heading_tol < np.pi:
+        if self.position_tol < 0 or not 0 <= self.heading_tol <= np.pi:
             raise ValueError(
-                f"Goal tolerances need position_tol >= 0 and 0 <= heading_tol < pi, got "
+                f"Goal tolerances need position_tol >= 0 and 0 <= heading_tol <= pi (pi: any heading), got "
                 f"position_tol={self.position_tol!r}, heading_tol={self.heading_tol!r}"
             )
 

@@ -27,7 +27,7 @@ from numba import njit, prange
 
 from .geometry import CONTACT, clearance, first_contact, flow_pose
 from .interpolation import REACHABLE, interpolate_point
-from .reeds_shepp import DUBINS_WORDS, RS_WORDS, dubins_path, reeds_shepp_best
+from .reeds_shepp import DUBINS_WORDS, RS_WORDS, dubins_path, free_time, reeds_shepp_best, relative_pose
 from .seeding import free_path_time
 from .value_function import LOOKAHEAD_STEPS  # the same horizons as ValueFunction.lookahead_values
 
@@ -52,31 +52,11 @@ def exact_candidates(control_set: np.ndarray, controls: str) -> np.ndarray:
     return np.concatenate(parts)
 
 
-@njit(cache=True, inline="always")
-def _relative(x, y, theta, gx, gy, gtheta, W, d):
-    """The goal's rear axle in the car's rear-axle frame, in units of the turning radius."""
-    c, s = math.cos(theta), math.sin(theta)
-    rx, ry = x - d * c, y - d * s
-    grx, gry = gx - d * math.cos(gtheta), gy - d * math.sin(gtheta)
-    return (c * (grx - rx) + s * (gry - ry)) * W, (-s * (grx - rx) + c * (gry - ry)) * W, gtheta - theta
-
-
-@njit(cache=True)
-def free_time(x, y, theta, gx, gy, gtheta, dubins, W, d):
-    """The free-space optimal time between two poses (Reeds-Shepp or Dubins, rear axles)."""
-    px, py, phi = _relative(x, y, theta, gx, gy, gtheta, W, d)
-    if dubins:
-        length = dubins_path(px, py, phi)[0]
-    else:
-        length = reeds_shepp_best(px, py, phi)[0]
-    return length / W
-
-
 @njit(cache=True)
 def _path_controls(x, y, theta, gx, gy, gtheta, dubins, W, d, dt):
     """The free-space manoeuvre's average control over its first ``dt``, and its first segment's
     control scaled to end with the step (or the full control where the segment is longer)."""
-    px, py, phi = _relative(x, y, theta, gx, gy, gtheta, W, d)
+    px, py, phi = relative_pose(x, y, theta, gx, gy, gtheta, W, d)
     letters = np.zeros(5, dtype=np.int64)
     lengths = np.zeros(5)
     if dubins:

@@ -220,10 +220,12 @@ def _rs_family(fam, x, y, phi):
 
 
 @njit(cache=True)
-def reeds_shepp_best(x, y, phi):
+def reeds_shepp_search(x, y, phi):
     """Shortest unit-radius Reeds-Shepp path from the origin heading 0 to ``(x, y, phi)``:
-    ``(length, word, s0, s1, s2, s3, s4)`` with the five signed segment lengths."""
+    ``(length, index, word, s0, s1, s2, s3, s4)`` with the index of the winning candidate (see
+    :func:`reeds_shepp_candidate`) and the five signed segment lengths."""
     best = np.inf
+    index = -1
     word = -1
     b0 = b1 = b2 = b3 = b4 = 0.0
     xb = x * math.cos(phi) + y * math.sin(phi)
@@ -242,8 +244,17 @@ def reeds_shepp_best(x, y, phi):
             L = abs(s0) + abs(s1) + abs(s2) + abs(s3) + abs(s4)
             if L < best:
                 best = L
+                index = 4 * fam + sym
                 word = w + (1 if sy < 0 else 0)
                 b0, b1, b2, b3, b4 = sx * s0, sx * s1, sx * s2, sx * s3, sx * s4
+    return best, index, word, b0, b1, b2, b3, b4
+
+
+@njit(cache=True)
+def reeds_shepp_best(x, y, phi):
+    """Shortest unit-radius Reeds-Shepp path from the origin heading 0 to ``(x, y, phi)``:
+    ``(length, word, s0, s1, s2, s3, s4)`` with the five signed segment lengths."""
+    best, _, word, b0, b1, b2, b3, b4 = reeds_shepp_search(x, y, phi)
     return best, word, b0, b1, b2, b3, b4
 
 
@@ -383,3 +394,29 @@ def dubins_lengths(x, y, phi):
         L, _, _ = dubins_path(x[m], y[m], phi[m])
         out[m] = L
     return out
+
+
+# ---------------------------------------------------------------------------------------------
+# Car poses: the rear axle moves as a unicycle of turning radius 1 / W.
+# ---------------------------------------------------------------------------------------------
+
+
+@njit(cache=True, inline="always")
+def relative_pose(x, y, theta, gx, gy, gtheta, W, d):
+    """The goal's rear-axle pose in the rear-axle frame of the car at ``(x, y, theta)``, in units
+    of the turning radius ``1 / W`` (``d``: centre to rear axle): the argument of the formulas
+    above."""
+    c, s = math.cos(theta), math.sin(theta)
+    ex = gx - d * math.cos(gtheta) - (x - d * c)
+    ey = gy - d * math.sin(gtheta) - (y - d * s)
+    return (c * ex + s * ey) * W, (-s * ex + c * ey) * W, gtheta - theta
+
+
+@njit(cache=True)
+def free_time(x, y, theta, gx, gy, gtheta, dubins, W, d):
+    """The free-space optimal time between two car poses: the rear axles' Reeds-Shepp (or
+    Dubins) length at radius ``1 / W``, driven at unit speed."""
+    px, py, phi = relative_pose(x, y, theta, gx, gy, gtheta, W, d)
+    if dubins:
+        return dubins_path(px, py, phi)[0] / W
+    return reeds_shepp_best(px, py, phi)[0] / W

@@ -14,12 +14,13 @@ import numpy as np
 from numba import njit, prange
 
 from .geometry import first_contact, flow_pose
-from .reeds_shepp import DUBINS_WORDS, N_CANDIDATES, RS_WORDS, dubins_path, reeds_shepp_best, reeds_shepp_candidate
+from .reeds_shepp import DUBINS_WORDS, N_CANDIDATES, RS_WORDS, dubins_path, reeds_shepp_best, reeds_shepp_candidate, relative_pose
 
 # For a goal set: nodes whose free-space time to one of the set's sampled poses is at most this
 # are seeded from the quickest clear path to any of them (an upper bound within the sampling).
 SET_HORIZON = 0.2
 SET_RING = 8  # sampled positions on the edge of the set, each at the least, middle and greatest heading
+SET_SHRINK = 0.999  # the samples lie just inside the set
 
 @njit(cache=True)
 def _segment_clear(x, y, theta, letter, length, bounds, edges, footprint, radius, W, d, reach):
@@ -57,14 +58,9 @@ def free_path_time(x, y, theta, gx, gy, gtheta, dubins, horizon, bounds, edges, 
     """The free-space optimal time from ``(x, y, theta)`` to the goal pose, and whether its path
     is collision-free: checked exactly where the time is at most ``horizon``, else ``False``;
     where the rear axles are farther apart than ``horizon`` the time is not computed (``inf``)."""
-    c, s = math.cos(theta), math.sin(theta)
-    rx, ry = x - d * c, y - d * s
-    grx, gry = gx - d * math.cos(gtheta), gy - d * math.sin(gtheta)
-    if math.hypot(grx - rx, gry - ry) > horizon:
+    px, py, phi = relative_pose(x, y, theta, gx, gy, gtheta, W, d)
+    if math.hypot(px, py) > horizon * W:
         return np.inf, False  # the rear axle alone needs longer than that (a bound, not the time)
-    px = (c * (grx - rx) + s * (gry - ry)) * W
-    py = (-s * (grx - rx) + c * (gry - ry)) * W
-    phi = gtheta - theta
     if dubins:
         L, word, seg = dubins_path(px, py, phi)
         s0, s1, s2, s3, s4 = seg[0], seg[1], seg[2], 0.0, 0.0
@@ -149,7 +145,7 @@ def initial_values(problem, grid, mask: np.ndarray, u: np.ndarray, fixed: np.nda
             # Near the set, the quickest clear path to any of its sampled poses, kept fixed: left
             # to the scheme, feet between the set's nodes (zero) and those outside it would
             # interpolate across its edge and enter it up to a cell early.
-            seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, goal.samples(n_ring=SET_RING, shrink=0.999), min(float(horizon), SET_HORIZON),
+            seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, goal.samples(n_ring=SET_RING, shrink=SET_SHRINK), min(float(horizon), SET_HORIZON),
                              True, dubins, *g.motion_args)
         seeded = int(seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, goal.pose[None, :], float(horizon), goal.is_point,
                                       dubins, *g.motion_args))

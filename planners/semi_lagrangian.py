@@ -7,6 +7,14 @@ contiguous heading chunks (each reading its neighbour's edge slice as the neighb
 min with the previous value: from a start above the solution every order and interleaving
 converges to the same values.
 
+Near the goal (free-space time ``u0`` at most ``factor_horizon``) the scheme is factored: it
+interpolates ``u - u0`` rather than ``u``, with ``u0`` exact at each foot, and tries steps of a
+half and a quarter of ``tau`` as well as the full one. ``u0`` carries the goal's singularity and
+the kinks of the free-space cut loci, which trilinear interpolation of ``u`` smears into errors
+of several per cent; ``u - u0`` is zero wherever the free path is optimal and smooth elsewhere.
+Where a manoeuvre reverses within a step, no single control follows it for a whole ``tau``: the
+short steps do, and factored they lose nothing to interpolation.
+
 Next to walls, a node none of whose stencils is wholly admissible interpolates over its
 admissible corners alone (where they carry at least half the weight), and such nodes are
 re-swept among themselves after every pass: they depend on each other in loops that a pass
@@ -15,13 +23,21 @@ moves one step.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit, prange
 
 from .grid import Grid
 from .interpolation import BIG, REACHABLE
+from .reeds_shepp import N_CANDIDATES, dubins_path, reeds_shepp_candidate, reeds_shepp_search, relative_pose
+from .seeding import SET_RING, SET_SHRINK
 
 MIN_ADMISSIBLE_WEIGHT = 0.5  # feet next to walls, see _interpolate_admissible
+# Steps (fractions of tau) tried at factored nodes: an optimal path that reverses or switches
+# within tau of a node follows no single control for a whole step, and a full step alone then
+# overestimates by up to tau; with u0 factored out the short steps lose nothing to interpolation.
+STEPS = (1.0, 0.5, 0.25)
 # At most this many re-sweeps of the slow nodes (see SemiLagrangian) after each pass.
 THIN_REPEATS = 50
 # The nodes a pass moved are re-swept among themselves once they are at most this share.
@@ -34,7 +50,7 @@ ORDERS = [(si, sj, sk) for si in (1, -1) for sj in (1, -1) for sk in (1, -1)]
 
 
 @njit(parallel=True, cache=True, fastmath=False)
-def semi_lagrangian_sweep(u, fixed, cost, oi, oj, ok, wx, wy, wt, si, sj, sk, nchunks):
+def semi_lagrangian_sweep(u, fixed, cost, n_base, rows, corr, u0, oi, oj, ok, wx, wy, wt, si, sj, sk, nchunks):
     """``u(s) = min_c [cost_c + I[u](Phi_c(s, tau))]`` with trilinear ``I``, one pass.
 
     The foot of the characteristic from node ``(k, i, j)`` under control ``c`` is the node offset
@@ -56,7 +72,7 @@ def semi_lagrangian_sweep(u, fixed, cost, oi, oj, ok, wx, wy, wt, si, sj, sk, nc
                     if fixed[k, i, j]:
                         continue
                     old = u[k, i, j]
-                    best = _semi_lagrangian_node(u, fixed, cost, oi, oj, ok, wx, wy, wt, k, i, j)
+                    best = _semi_lagrangian_node(u, fixed, cost, n_base, rows, corr, u0, oi, oj, ok, wx, wy, wt, k, i, j)
                     if best < old:
                         u[k, i, j] = best
                         diff = old - best if old < REACHABLE else np.inf
@@ -67,7 +83,7 @@ def semi_lagrangian_sweep(u, fixed, cost, oi, oj, ok, wx, wy, wt, si, sj, sk, nc
 
 
 @njit(cache=True, fastmath=False)
-def semi_lagrangian_nodes(u, fixed, cost, oi, oj, ok, wx, wy, wt, nodes, repeats, tol):
+def semi_lagrangian_nodes(u, fixed, cost, n_base, rows, corr, u0, oi, oj, ok, wx, wy, wt, nodes, repeats, tol):
     """The update of :func:`semi_lagrangian_sweep` on the nodes ``(k, i, j)`` of ``nodes`` only,
     in turn, up to ``repeats`` times or until no value changes by more than ``tol``. Returns the
     largest total change of a node. For nodes coupled tightly to each other, such as those next
@@ -83,7 +99,7 @@ def semi_lagrangian_nodes(u, fixed, cost, oi, oj, ok, wx, wy, wt, nodes, repeats
             q = qq if rep % 2 == 0 else n - 1 - qq  # there and back: loops settle both ways
             k, i, j = nodes[q, 0], nodes[q, 1], nodes[q, 2]
             old = u[k, i, j]
-            best = _semi_lagrangian_node(u, fixed, cost, oi, oj, ok, wx, wy, wt, k, i, j)
+            best = _semi_lagrangian_node(u, fixed, cost, n_base, rows, corr, u0, oi, oj, ok, wx, wy, wt, k, i, j)
             if best < old:
                 u[k, i, j] = best
                 r = max(r, old - best if old < REACHABLE else np.inf)
@@ -97,29 +113,38 @@ def semi_lagrangian_nodes(u, fixed, cost, oi, oj, ok, wx, wy, wt, nodes, repeats
     return total
 
 
+@njit(cache=True, fastmath=False, inline="always")
+def _foot_cell(i, j, k, c, oi, oj, ok, wx, wy, wt, nx, ny, nt):
+    """The cell of control ``c``'s foot from node ``(k, i, j)``: whether it lies inside the grid,
+    its corners' indices ``a0, a1, b0, b1, t0, t1`` (periodic in theta; ``a1 = a0`` where the
+    x-fraction is 0, likewise ``b1``) and the fractions ``fx, fy, ft``."""
+    a0 = i + oi[k, c]
+    b0 = j + oj[k, c]
+    fx = wx[k, c]
+    fy = wy[k, c]
+    a1 = a0 + 1 if fx > 0.0 else a0
+    b1 = b0 + 1 if fy > 0.0 else b0
+    t0 = (k + ok[k, c]) % nt
+    t1 = t0 + 1
+    if t1 == nt:
+        t1 = 0
+    return not (a0 < 0 or a1 >= nx or b0 < 0 or b1 >= ny), a0, a1, b0, b1, t0, t1, fx, fy, wt[k, c]
+
+
 @njit(cache=True, fastmath=False, inline="always")  # inlined: a call per node costs 20% of a pass
-def _semi_lagrangian_node(u, fixed, cost, oi, oj, ok, wx, wy, wt, k, i, j):
+def _semi_lagrangian_node(u, fixed, cost, n_base, rows, corr, u0, oi, oj, ok, wx, wy, wt, k, i, j):
     """The least of ``u[k, i, j]`` and its semi-Lagrangian update."""
     nt, nx, ny = u.shape
-    nc = oi.shape[1]
     old = u[k, i, j]
+    r = rows[k, i, j]
+    # factored nodes try every step, the others the full step only
+    nc = oi.shape[1] if r >= 0 else n_base
     full = BIG  # over the controls whose stencil is all reached
     fallback = BIG
     for c in range(nc):
-        a0 = i + oi[k, c]
-        b0 = j + oj[k, c]
-        fx = wx[k, c]
-        fy = wy[k, c]
-        a1 = a0 + 1 if fx > 0.0 else a0
-        b1 = b0 + 1 if fy > 0.0 else b0
-        if a0 < 0 or a1 >= nx or b0 < 0 or b1 >= ny:
+        inside, a0, a1, b0, b1, t0, t1, fx, fy, ft = _foot_cell(i, j, k, c, oi, oj, ok, wx, wy, wt, nx, ny, nt)
+        if not inside:
             continue
-        t0 = k + ok[k, c]
-        t0 = t0 % nt
-        t1 = t0 + 1
-        if t1 == nt:
-            t1 = 0
-        ft = wt[k, c]
         g0 = (1.0 - fx) * ((1.0 - fy) * u[t0, a0, b0] + fy * u[t0, a0, b1]) + fx * (
             (1.0 - fy) * u[t0, a1, b0] + fy * u[t0, a1, b1]
         )
@@ -127,14 +152,22 @@ def _semi_lagrangian_node(u, fixed, cost, oi, oj, ok, wx, wy, wt, k, i, j):
             (1.0 - fy) * u[t1, a1, b0] + fy * u[t1, a1, b1]
         )
         val = cost[c] + (1.0 - ft) * g0 + ft * g1
+        if r >= 0:
+            val += corr[r, c]
         if val < REACHABLE:
             full = min(full, val)
         elif full >= REACHABLE:
             # a corner with positive weight is unreached or inadmissible
-            fallback = min(fallback, cost[c] + _interpolate_admissible(u, fixed, t0, t1, a0, a1, b0, b1, fx, fy, ft))
+            foot = _interpolate_admissible(u, u0, r >= 0, fixed, t0, t1, a0, a1, b0, b1, fx, fy, ft)
+            fallback = min(fallback, cost[c] + (corr[r, c] if r >= 0 else 0.0) + foot)
     # Where no control has a whole stencil of reached nodes (a front thinner than the stencil,
     # next to walls), the admissible corners alone.
-    return min(old, full if full < REACHABLE else fallback)
+    best = full if full < REACHABLE else fallback
+    if r >= 0:
+        # never below the node's proven lower bound (the free-space time to a point goal):
+        # interpolating u - u0 across a concave kink of it would undershoot by a little
+        best = max(best, corr[r, corr.shape[1] - 1])
+    return min(old, best)
 
 
 @njit(cache=True, fastmath=False)
@@ -169,16 +202,162 @@ def thin_stencil_nodes(inadmissible, oi, oj, ok, wx, wy, wt):
     return out
 
 
+def _ties(m: int) -> int:
+    """Bits of the candidates that can tie with candidate ``m`` on symmetric problems: the four
+    symmetries of its formula (time-flip, reflection, both), and of the formula's reversed form
+    (formulas 2, 5, 6 and 8, 9, 10)."""
+    dual = {2: 8, 5: 9, 6: 10, 8: 2, 9: 5, 10: 6}.get(m // 4, m // 4)
+    return sum(1 << (4 * f + sym) for f in {m // 4, dual} for sym in range(4))
+
+
+TIES = np.array([_ties(m) for m in range(N_CANDIDATES)], dtype=np.int64)
+
+
+@njit(cache=True, inline="always")
+def _time_to_targets(x, y, theta, targets, W, d, dubins):
+    """The least free-space time from ``(x, y, theta)`` to the poses of ``targets``, which one
+    gives it, and with which Reeds-Shepp candidate (-1 for Dubins). Every target gets the full
+    search: the scheme needs this exact at the nodes (see :func:`factor_corrections`)."""
+    best = np.inf
+    target = -1
+    which = -1
+    for q in range(targets.shape[0]):
+        px, py, phi = relative_pose(x, y, theta, targets[q, 0], targets[q, 1], targets[q, 2], W, d)
+        if dubins:
+            L, m = dubins_path(px, py, phi)[0], -1
+        else:
+            L, m, _, _, _, _, _, _ = reeds_shepp_search(px, py, phi)
+        if L < best:
+            best = L
+            target = q
+            which = m
+    return best / W, target, which
+
+
+@njit(parallel=True, cache=True)
+def free_times(shape, xg, yg, theta, targets, W, d, dubins, reach):
+    """The free-space time to the nearest pose of ``targets`` at every node (laid out ``(theta,
+    x, y)``) where it may be at most ``reach`` (``inf`` where a lower bound exceeds that for
+    every target: the rear axles' distance and the heading change over the turning rate), which
+    target gives it and with which Reeds-Shepp candidate (-1 where not computed, and for
+    Dubins); see :func:`_time_to_targets`."""
+    nt, nx, ny = shape
+    out = np.full(shape, np.inf)
+    target = np.full(shape, -1, np.int8)
+    which = np.full(shape, -1, np.int8)
+    for kk in prange(nt * nx):
+        k = kk // nx
+        i = kk % nx
+        c, s = math.cos(theta[k]), math.sin(theta[k])
+        for j in range(ny):
+            near = False
+            for q in range(targets.shape[0]):
+                gx, gy, gt = targets[q, 0], targets[q, 1], targets[q, 2]
+                turn = abs((gt - theta[k] + math.pi) % (2.0 * math.pi) - math.pi) / W
+                rear = math.hypot(gx - d * math.cos(gt) - xg[i] + d * c, gy - d * math.sin(gt) - yg[j] + d * s)
+                if turn <= reach and rear <= reach:
+                    near = True
+                    break
+            if near:
+                out[k, i, j], target[k, i, j], which[k, i, j] = _time_to_targets(xg[i], yg[j], theta[k], targets, W, d, dubins)
+    return out, target, which
+
+
+@njit(parallel=True, cache=True)
+def factor_corrections(u0, target, which, rows, cost, xg, yg, theta, targets, W, d, dubins, oi, oj, ok, wx, wy, wt):
+    """``u0(foot) - I[u0](foot)`` for each node with a row (``rows[k, i, j] >= 0``) and control:
+    what trilinear interpolation of the free-space time ``u0`` misses at the foot. Added to the
+    update, it makes the scheme interpolate ``u - u0`` instead of ``u``: smooth where ``u`` is
+    not, near the goal and along the free-space cut loci, whose kinks otherwise dominate the
+    scheme's error. Zero where a corner's ``u0`` was not computed.
+
+    ``u0`` at a foot is the least over the targets and Reeds-Shepp candidates that win at its
+    cell's corners (a foot lies within a cell of them), with those that tie with them on
+    symmetric problems (see ``TIES``): every candidate is a path, so this is never below the
+    free-space time to the targets, and it is that time unless another candidate wins inside
+    the cell. ``cost``: each control's step, for the triangle inequality.
+    """
+    nt, nx, ny = u0.shape
+    nc = oi.shape[1]
+    out = np.zeros((rows.max() + 1, nc))
+    dx = xg[1] - xg[0]
+    dy = yg[1] - yg[0]
+    dt = theta[1] - theta[0]
+    for kk in prange(nt * nx):
+        k = kk // nx
+        i = kk % nx
+        chosen = np.zeros(targets.shape[0], np.bool_)
+        for j in range(ny):
+            r = rows[k, i, j]
+            if r < 0:
+                continue
+            for c in range(nc):
+                inside, a0, a1, b0, b1, t0, t1, fx, fy, ft = _foot_cell(i, j, k, c, oi, oj, ok, wx, wy, wt, nx, ny, nt)
+                if not inside:
+                    continue
+                g = 0.0
+                candidates = 0  # a bit per candidate
+                chosen[:] = False
+                for q in range(8):
+                    w = (fx if q & 1 else 1.0 - fx) * (fy if q & 2 else 1.0 - fy) * (ft if q & 4 else 1.0 - ft)
+                    t = t1 if q & 4 else t0
+                    a = a1 if q & 1 else a0
+                    b = b1 if q & 2 else b0
+                    if w != 0.0:
+                        g += w * u0[t, a, b]
+                    if target[t, a, b] >= 0:
+                        chosen[target[t, a, b]] = True
+                        if which[t, a, b] >= 0:
+                            candidates |= TIES[which[t, a, b]]
+                if not g < np.inf:
+                    continue
+                px, py, pt = xg[a0] + fx * dx, yg[b0] + fy * dy, theta[k] + (ok[k, c] + ft) * dt
+                foot = np.inf
+                for q in range(targets.shape[0]):
+                    if not chosen[q]:
+                        continue
+                    sx, sy, sphi = relative_pose(px, py, pt, targets[q, 0], targets[q, 1], targets[q, 2], W, d)
+                    if dubins:
+                        foot = min(foot, dubins_path(sx, sy, sphi)[0])
+                        continue
+                    for m in range(N_CANDIDATES):
+                        if candidates & (1 << m):
+                            good, L, _, _, _, _, _, _ = reeds_shepp_candidate(sx, sy, sphi, m)
+                            if good and L < foot:
+                                foot = L
+                # never closer than the triangle inequality allows (u0(s) <= cost + u0(foot)): where
+                # the node's own u0 came from fewer candidates than the foot's, a short step
+                # would otherwise be a loop of negative cost
+                out[r, c] = max(foot / W, u0[k, i, j] - cost[c]) - g
+    return out
+
+
+def goal_targets(goal) -> np.ndarray:
+    """The poses whose nearest free-space time is factored out: a point goal's pose; for a goal
+    set the poses that seed it (its centre and ring, at three headings, see :mod:`planners.seeding`)."""
+    if goal.is_point:
+        return goal.pose[None, :]
+    return np.ascontiguousarray(goal.samples(n_ring=SET_RING, shrink=SET_SHRINK))
+
+
 @njit(cache=True)
-def _interpolate_admissible(u, fixed, t0, t1, a0, a1, b0, b1, fx, fy, ft):
+def _interpolate_admissible(u, u0, factored, fixed, t0, t1, a0, a1, b0, b1, fx, fy, ft):
     """Trilinear interpolation over the admissible corners only, renormalised, where they carry
     at least ``MIN_ADMISSIBLE_WEIGHT`` (the foot is nearer free space than the obstacle); ``BIG``
     otherwise, and wherever an admissible corner is still unreached. Next to a wall the foot of a
     characteristic lies in free space while a corner lies inside the configuration-space
     obstacle; without this a front thinner than a cell could not advance and values next to
-    walls would be pessimistic."""
+    walls would be pessimistic.
+
+    ``factored``: of ``u - u0`` instead, plus the trilinear ``I[u0]`` over all corners, so that
+    with the foot's correction added it is ``u0(foot) + I_admissible[u - u0](foot)``; of ``u``
+    alone where a corner's ``u0`` was not computed (its correction is zero)."""
+    for q in range(8):
+        if factored and not u0[t1 if q & 4 else t0, a1 if q & 1 else a0, b1 if q & 2 else b0] < np.inf:
+            factored = False
     total = 0.0
     weight = 0.0
+    full = 0.0
     for q in range(8):
         w = (fx if q & 1 else 1.0 - fx) * (fy if q & 2 else 1.0 - fy) * (ft if q & 4 else 1.0 - ft)
         if w == 0.0:
@@ -186,17 +365,18 @@ def _interpolate_admissible(u, fixed, t0, t1, a0, a1, b0, b1, fx, fy, ft):
         t = t1 if q & 4 else t0
         a = a1 if q & 1 else a0
         b = b1 if q & 2 else b0
+        base = u0[t, a, b] if factored else 0.0
+        full += w * base
         v = u[t, a, b]
         if v >= REACHABLE:
             if not fixed[t, a, b]:
                 return BIG  # admissible but unreached
             continue  # inadmissible
-        total += w * v
+        total += w * (v - base)
         weight += w
     if weight < MIN_ADMISSIBLE_WEIGHT:
         return BIG
-    return total / weight
-
+    return full + total / weight
 
 
 def sweep_orders(grid: Grid, n: int, aligned: bool = True) -> tuple[np.ndarray, np.ndarray, int]:
@@ -265,8 +445,12 @@ class SemiLagrangian:
         dx, dy, dt = grid.spacing
         self.grid = grid
         self.tau = tau_cells / max(1.0 / min(dx, dy), car.W / dt)
-        self.cost = self.tau * cost_rate
-        self.tables = feet(car, grid, self.tau)
+        # Every step of STEPS for each control: factored nodes try all of them, the others the
+        # full step alone (the first n_base columns).
+        self.cost = np.concatenate([f * self.tau * cost_rate for f in STEPS])
+        parts = [feet(car, grid, f * self.tau) for f in STEPS]
+        self.tables = tuple(np.ascontiguousarray(np.concatenate([p[q] for p in parts], axis=1)) for q in range(6))
+        self.n_base = len(car.control_set)
         self.aligned = aligned
         self.threads = threads
         self.tol = tol
@@ -274,9 +458,41 @@ class SemiLagrangian:
         inadmissible = np.ascontiguousarray(~mask.transpose(2, 0, 1))
         self.fixed = inadmissible.copy()
         self.u = np.where(inadmissible, BIG, large)
-        self.thin_mask = thin_stencil_nodes(inadmissible, *self.tables)
+        self.thin_mask = thin_stencil_nodes(inadmissible, *parts[0])
         self.strict_from: int | None = None
         self._reached: list[int] = []
+        self.rows = np.full(self.u.shape, -1, np.int32)
+        self.corr = np.zeros((0, self.tables[0].shape[1] + 1))  # see factor
+        self.factored = 0
+        self.u0 = np.zeros((1, 1, 1))  # the factored free-space times, where factoring
+
+    def factor(self, problem, horizon: float) -> int:
+        """Factor out the free-space time ``u0`` to the goal at the nodes not fixed where it is at
+        most ``horizon``: they interpolate ``u - u0`` rather than ``u`` (see
+        :func:`factor_corrections`) and try every step of ``STEPS``. For a goal set ``u0`` is the
+        time to the nearest of its sampled poses (:func:`goal_targets`), singular where the
+        set's time is, along its edge. Call once the initial values are in. Returns the number
+        of such nodes."""
+        if horizon <= 0:
+            return 0
+        car, grid = problem.car, self.grid
+        targets = goal_targets(problem.goal)
+        dubins = car.controls == "dubins"
+        # every corner of a factored node's feet: a foot's rear axle is within tau of the node's,
+        # a corner's within a cell (and d times a heading step) of the foot's
+        reach = horizon + 2.0 * self.tau + float(np.hypot(*grid.spacing[:2]))
+        u0, target, which = free_times(self.u.shape, grid.x, grid.y, grid.theta, targets, car.W, car.d, dubins, reach)
+        chosen = (u0 <= horizon) & ~self.fixed
+        self.rows = np.where(chosen, np.cumsum(chosen).reshape(chosen.shape) - 1, -1).astype(np.int32)
+        corr = factor_corrections(u0, target, which, self.rows, self.cost, grid.x, grid.y, grid.theta, targets, car.W, car.d,
+                                  dubins, *self.tables)
+        # a last column: each node's lower bound, the free-space time to a point goal (to a goal
+        # set's sampled poses it is not one: the set is larger)
+        floor = u0[chosen] if problem.goal.is_point else np.zeros(int(chosen.sum()))
+        self.corr = np.ascontiguousarray(np.concatenate([corr, floor[:, None]], axis=1))
+        self.u0 = u0
+        self.factored = int(chosen.sum())
+        return self.factored
 
     def node_views(self) -> tuple[np.ndarray, np.ndarray]:
         """``u`` and ``fixed`` laid out ``(theta, x, y)`` (the layout seeding writes in)."""
@@ -293,21 +509,21 @@ class SemiLagrangian:
         order = sweep_orders(self.grid, n, self.aligned)
         self.node_updates += self.free_nodes
         if self.strict_from is None:
-            r = semi_lagrangian_sweep(self.u, self.fixed, self.cost, *self.tables, *order, self.threads)
+            r = semi_lagrangian_sweep(self.u, self.fixed, self.cost, self.n_base, self.rows, self.corr, self.u0, *self.tables, *order, self.threads)
             self._reached.append(int(np.count_nonzero(self.u < self.unreachable)))
             if len(self._reached) > CYCLE and self._reached[-1] - self._reached[-1 - CYCLE] <= SETTLED_GROWTH * self.free_nodes:
                 self.u[self.u >= self.unreachable] = BIG
                 self.strict_from = n + 1
             return r, False
         before = self.u.copy()
-        r = semi_lagrangian_sweep(self.u, self.fixed, self.cost, *self.tables, *order, self.threads)
+        r = semi_lagrangian_sweep(self.u, self.fixed, self.cost, self.n_base, self.rows, self.corr, self.u0, *self.tables, *order, self.threads)
         # the nodes still moving, once they are few: loops of nodes leaning on each other
         moving = before - self.u > self.tol
         few = np.count_nonzero(moving) <= SLOW_FRACTION * self.free_nodes
         slow = np.argwhere(self.thin_mask | moving if few else self.thin_mask)
         if len(slow):
             self.node_updates += THIN_REPEATS * len(slow)
-            r = max(r, semi_lagrangian_nodes(self.u, self.fixed, self.cost, *self.tables, slow, THIN_REPEATS, self.tol))
+            r = max(r, semi_lagrangian_nodes(self.u, self.fixed, self.cost, self.n_base, self.rows, self.corr, self.u0, *self.tables, slow, THIN_REPEATS, self.tol))
         return r, True
 
     def theta_major(self) -> np.ndarray:

@@ -10,7 +10,9 @@ class SolveInfo:
     """What a solve did.
 
     ``seed_horizon``: free-space times up to this were checked for a collision-free path and,
-    where clear, taken as exact; ``seeded``: how many nodes that gave. ``strict_from``: the pass
+    where clear, taken as exact; ``seeded``: how many nodes that gave. ``factor_horizon``: the
+    semi-Lagrangian scheme interpolated ``u - u0`` (``u0`` the free-space time) at the nodes not
+    seeded where ``u0`` is at most this; ``factored``: how many. ``strict_from``: the pass
     from which the semi-Lagrangian scheme was strict (see :class:`planners.semi_lagrangian.SemiLagrangian`).
     """
 
@@ -28,11 +30,14 @@ class SolveInfo:
     seeded: int = 0
     seed_seconds: float = 0.0
     strict_from: int | None = None
+    factor_horizon: float = 0.0
+    factored: int = 0
+    factor_seconds: float = 0.0
     extra: dict = field(default_factory=dict)
 
     @property
     def ns_per_node_update(self) -> float:
-        return 1e9 * (self.seconds - self.mask_seconds - self.seed_seconds) / max(self.node_updates, 1)
+        return 1e9 * (self.seconds - self.mask_seconds - self.seed_seconds - self.factor_seconds) / max(self.node_updates, 1)
 
     def to_dict(self) -> dict:
         return {
@@ -50,5 +55,8 @@ class SolveInfo:
             "seeded": self.seeded,
             "seed_seconds": self.seed_seconds,
             "strict_from": self.strict_from,
+            "factor_horizon": self.factor_horizon,
+            "factored": self.factored,
+            "factor_seconds": self.factor_seconds,
             "extra": dict(self.extra),
         }

@@ -34,13 +34,15 @@ from .workspace import Workspace
 
 SCHEMES = ("semi_lagrangian", "paper")
 # Raised whenever a solve with the same arguments gives different numbers (cached files are keyed by it).
-SOLVER_VERSION = 6
+SOLVER_VERSION = 7
 # The "large number" admissible nodes start from, and the value above which a node counts as
 # unreachable: stencils that mix in the large number stay far above any true time.
 LARGE = 1e6
 UNREACHABLE = 1e3
 # Free-space times up to this are checked for a clear path and seeded where they are exact.
 SEED_HORIZON = 0.5
+# The semi-Lagrangian scheme factors out the free-space time to a point goal where it is at most this.
+FACTOR_HORIZON = 0.6
 
 
 class UnconvergedWarning(RuntimeWarning):
@@ -57,6 +59,7 @@ def solve(
     max_iterations: int = 2000,
     seed_horizon: float | None = None,
     tau_cells: float = 2.0,
+    factor_horizon: float | None = None,
     energy_weight: float = 0.0,
     threads: int | None = None,
     aligned_sweeps: bool = True,
@@ -87,9 +90,17 @@ def solve(
         ``energy_weight``.
     tau_cells : float
         Semi-Lagrangian step: the fastest control moves this many cells in one step.
-    energy_weight : float
-        ``1 - lambda`` of the running cost ``lambda + (1 - lambda) E(v, omega)`` (semi-Lagrangian
-        only); 0 is the time-optimal problem.
+    factor_horizon : float, optional
+        Semi-Lagrangian: at the nodes not seeded whose free-space time ``u0`` to the goal is at
+        most this, interpolate ``u - u0`` instead of ``u`` (``u0`` exact at each foot) and try
+        steps of a half and a quarter as well: the goal's singularity and the free-space cut
+        loci then cost nothing, and manoeuvres that reverse within a step are followed. For a
+        goal set ``u0`` is the time to the nearest of the poses that seed it. Default
+        ``FACTOR_HORIZON`` (0.6) for a point goal and 0 (off) for a goal set, where the
+        free-space times to its 27 poses make it costly (at 101 x 101 x 72 in free space, 0.6
+        takes the median error from +1.3% to +0.2% and the solve from 5 s to 22 s); ``inf``
+        factors every node. Not used with ``energy_weight`` or the Dubins car (whose free-space
+        time jumps).
     threads : int, optional
         Numba threads (default: all).
     aligned_sweeps : bool
@@ -109,6 +120,10 @@ def solve(
         raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
     _check_number("tol", tol, low=0.0)
     _check_number("tau_cells", tau_cells, low=0.0)
+    if factor_horizon is None:
+        factor_horizon = FACTOR_HORIZON if goal.is_point else 0.0
+    if not (isinstance(factor_horizon, (int, float, np.floating)) and not isinstance(factor_horizon, bool) and factor_horizon >= 0):
+        raise ValueError(f"factor_horizon must be a number >= 0 (0: off, inf: everywhere), got {factor_horizon!r}")
     if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
         raise ValueError(f"max_iterations must be a positive integer, got {max_iterations!r}")
     if not (isinstance(energy_weight, (int, float, np.floating)) and 0.0 <= energy_weight < 1.0):
@@ -152,6 +167,12 @@ def solve(
         seed_start = time.perf_counter()
         seeded = initial_values(problem, grid, mask, *state.node_views(), seed_horizon)
         seed_seconds = time.perf_counter() - seed_start
+        if scheme != "semi_lagrangian" or energy_weight or car.controls == "dubins":
+            # The paper's scheme is kept as written; u0 is the time-optimal value; the Dubins time
+            # jumps (forward only), so u - u0 would be interpolated across its jumps.
+            factor_horizon = 0.0
+        factored = state.factor(problem, float(factor_horizon)) if factor_horizon else 0
+        factor_seconds = time.perf_counter() - seed_start - seed_seconds
         state.start()
         what = label or "x".join(map(str, grid.shape))
         residuals, converged = _sweep(state, f"solving {what} ({scheme})", float(tol), int(max_iterations), quiet)
@@ -172,6 +193,9 @@ def solve(
         seeded=seeded,
         seed_seconds=seed_seconds,
         strict_from=getattr(state, "strict_from", 0),
+        factor_horizon=float(factor_horizon),
+        factored=factored,
+        factor_seconds=factor_seconds,
         extra={"tau_cells": float(tau_cells), "energy_weight": float(energy_weight), "settled_growth": SETTLED_GROWTH},
     )
     if not converged:

@@ -129,6 +129,33 @@ def test_range_sensors_measure_distance_to_the_walls():
     np.testing.assert_allclose(obs[8:], [0.8, 1.3, 1.2, 0.7], atol=1e-5)  # +x, +y, -x, -y
 
 
+def test_goal_env_honours_n_rays_with_the_same_readings_as_the_env():
+    kwargs = dict(n_rays=4, ray_length=2.5, **SMALL)
+    plain, goal = gym.make("HJCarFree-v0", **kwargs), gym.make("HJCarGoal-v0", map="free", **kwargs)
+    start = {"start": (0.2, -0.3, 0.0), "goal_index": 0}
+    obs, _ = goal.reset(options=start)
+    assert obs["observation"].shape == (8,) and goal.observation_space["observation"].shape == (8,)
+    np.testing.assert_allclose(obs["observation"][4:], [0.8, 1.3, 1.2, 0.7], atol=1e-5)  # +x, +y, -x, -y
+    np.testing.assert_allclose(obs["observation"][4:], plain.reset(options=start)[0][8:], atol=1e-6)
+
+
+@pytest.mark.parametrize("level", ["reach", "near", "park", "precise"])
+def test_levels_set_the_goal_set_the_step_and_the_starts(level):
+    from hjenv.levels import LEVELS
+
+    spec = LEVELS[level]
+    env = gym.make("HJCarFree-v0", level=level, grid_shape=(41, 41, 24))
+    base = env.unwrapped
+    assert (base.goal.position_tol, base.goal.heading_tol, base.dt) == (spec.position_tol, spec.heading_tol, spec.dt)
+    for seed in range(5):
+        _, info = env.reset(seed=seed)
+        assert base.min_start_time <= info["optimal_time"] <= spec.max_start_time
+    # explicit arguments override the level
+    assert gym.make("HJCarFree-v0", level=level, dt=0.03, **SMALL).unwrapped.dt == 0.03
+    with pytest.raises(ValueError, match="level must be one of"):
+        gym.make("HJCarFree-v0", level="expert", **SMALL)
+
+
 def test_driving_into_a_wall_ends_with_collision(env):
     env.reset(seed=0, options={"start": (0.85, 0.0, 0.0), "goal_index": 0})
     for _ in range(100):
@@ -281,7 +308,8 @@ def test_obstacle_course_times_are_times_and_thin_fronts_are_reached():
     assert info["optimal_time"] < 1.1 * out.time and out.time < 1.1 * info["optimal_time"]
 
 
-@pytest.mark.parametrize("kwargs, name", [({"min_start_time": -1.0}, "min_start_time"), ({"dt": 0.0}, "dt"), ({"reward_mode": "fast"}, "reward_mode")])
+@pytest.mark.parametrize("kwargs, name", [({"min_start_time": -1.0}, "min_start_time"), ({"dt": 0.0}, "dt"), ({"reward_mode": "fast"}, "reward_mode"),
+                                          ({"reward_scale": 0.0}, "reward_scale"), ({"max_start_time": 0.1}, "max_start_time")])
 def test_bad_env_arguments_raise_naming_the_argument(kwargs, name):
     with pytest.raises(ValueError, match=name):
         gym.make("HJCar-v0", **SMALL, **kwargs)

@@ -189,6 +189,24 @@ def test_error_decreases_under_refinement(car):
     assert errors[0] > errors[1] > errors[2], errors
 
 
+def test_factoring_removes_most_of_the_schemes_own_error(car):
+    """With exact values only within 0.1 s of the goal the scheme alone decides: interpolating
+    u - u0 (u0 the free-space time) with short steps near the goal, against u itself."""
+    grid = Grid((61, 61, 48))
+    starts = interior_starts(np.random.default_rng(3), 150, car)
+    exact = free_space_time(car, starts, np.array(GOAL))
+    factored = solve(car, grid, goal=GOAL, quiet=True, seed_horizon=0.1)
+    plain = solve(car, grid, goal=GOAL, quiet=True, seed_horizon=0.1, factor_horizon=0)
+    assert factored.info.factored > 0 and plain.info.factored == 0
+    errors = [np.mean(np.abs(vf.time_to_go(*starts.T) - exact) / exact) for vf in (factored, plain)]
+    assert errors[0] < 0.01 < 0.05 < errors[1], errors
+    # the factored nodes never fall below their free-space time, a proven lower bound
+    X, Y, T = grid.nodes()
+    u0 = free_space_time(car, np.stack([X, Y, T], -1).reshape(-1, 3), np.array(GOAL)).reshape(X.shape)
+    near = np.isfinite(factored.values) & (u0 <= 0.6)
+    assert np.all(factored.values[near] >= u0[near] - 1e-12)
+
+
 def test_paper_scheme_overestimates(car):
     vf = solve(car, Grid((61, 61, 48)), goal=GOAL, scheme="paper", quiet=True)
     starts = interior_starts(np.random.default_rng(10), 150, car)
@@ -204,8 +222,10 @@ def test_heading_reversal_identity_for_d_zero():
     """
     car = Car(d=0.0, footprint=((-0.04, -0.04), (0.04, -0.04), (0.04, 0.04), (-0.04, 0.04)))
     grid = Grid((61, 61, 48))
-    a = solve(car, grid, goal=(0.0, 0.0, 0.0), quiet=True).values
-    b = solve(car, grid, goal=(0.0, 0.0, np.pi), quiet=True).values
+    # to 1e-9: the factored scheme's short steps converge geometrically, so two sweep orders
+    # stopped at 1e-6 differ by ~1e-7
+    a = solve(car, grid, goal=(0.0, 0.0, 0.0), quiet=True, tol=1e-9).values
+    b = solve(car, grid, goal=(0.0, 0.0, np.pi), quiet=True, tol=1e-9).values
     finite = np.isfinite(a)
     # Where two free-space paths tie in length, the one the seeding checks can differ between the
     # mirrored problems, and a node seeded exactly in one is left to the scheme in the other.
@@ -334,7 +354,8 @@ def test_solve_records_convergence(free_vf):
 
 def test_target_set_is_zero_inside_and_below_point_goal(car):
     grid = Grid((61, 61, 36))
-    point = solve(car, grid, goal=GOAL, quiet=True)
+    # the same monotone scheme for both (goal sets are not factored): a larger target, lower values
+    point = solve(car, grid, goal=GOAL, quiet=True, factor_horizon=0)
     region = solve(car, grid, goal=Goal(*GOAL, position_tol=0.05, heading_tol=0.2), quiet=True)
     X, Y, T = grid.nodes()
     inside = region.goal.contains(X, Y, T)

@@ -17,4 +17,4 @@ HJCarGoal-v0:
   <<: *hjcar
   policy: 'MultiInputPolicy'
   replay_buffer_class: HerReplayBuffer
-  replay_buffer_kwargs: "dict(n_sampled_goal=4, goal_selection_strategy='future')"
+  replay_buffer_kwargs: "dict(n_sampled_goal=4, goal_selection_strategy='future', copy_info_dict=True)"

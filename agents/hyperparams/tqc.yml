@@ -10,5 +10,5 @@ HJCarGoal-v0:
   gradient_steps: 2
   learning_rate: !!float 1e-3
   replay_buffer_class: HerReplayBuffer
-  replay_buffer_kwargs: "dict(n_sampled_goal=4, goal_selection_strategy='future')"
+  replay_buffer_kwargs: "dict(n_sampled_goal=4, goal_selection_strategy='future', copy_info_dict=True)"
   policy_kwargs: "dict(net_arch=[64, 64], n_critics=2)"
