@@ -30,7 +30,7 @@ from numba import njit, prange
 
 from .grid import Grid
 from .interpolation import BIG, REACHABLE
-from .reeds_shepp import N_CANDIDATES, dubins_path, reeds_shepp_candidate, reeds_shepp_search, relative_pose
+from .reeds_shepp import N_CANDIDATES, reeds_shepp_candidate, reeds_shepp_search, relative_pose
 from .seeding import SET_RING, SET_SHRINK
 
 MIN_ADMISSIBLE_WEIGHT = 0.5  # feet next to walls, see _interpolate_admissible
@@ -214,19 +214,16 @@ TIES = np.array([_ties(m) for m in range(N_CANDIDATES)], dtype=np.int64)
 
 
 @njit(cache=True, inline="always")
-def _time_to_targets(x, y, theta, targets, W, d, dubins):
-    """The least free-space time from ``(x, y, theta)`` to the poses of ``targets``, which one
-    gives it, and with which Reeds-Shepp candidate (-1 for Dubins). Every target gets the full
+def _time_to_targets(x, y, theta, targets, W, d):
+    """The least free-space (Reeds-Shepp) time from ``(x, y, theta)`` to the poses of
+    ``targets``, which one gives it, and with which candidate. Every target gets the full
     search: the scheme needs this exact at the nodes (see :func:`factor_corrections`)."""
     best = np.inf
     target = -1
     which = -1
     for q in range(targets.shape[0]):
         px, py, phi = relative_pose(x, y, theta, targets[q, 0], targets[q, 1], targets[q, 2], W, d)
-        if dubins:
-            L, m = dubins_path(px, py, phi)[0], -1
-        else:
-            L, m, _, _, _, _, _, _ = reeds_shepp_search(px, py, phi)
+        L, m, _, _, _, _, _, _ = reeds_shepp_search(px, py, phi)
         if L < best:
             best = L
             target = q
@@ -235,12 +232,12 @@ def _time_to_targets(x, y, theta, targets, W, d, dubins):
 
 
 @njit(parallel=True, cache=True)
-def free_times(shape, xg, yg, theta, targets, W, d, dubins, reach):
+def free_times(shape, xg, yg, theta, targets, W, d, reach):
     """The free-space time to the nearest pose of ``targets`` at every node (laid out ``(theta,
     x, y)``) where it may be at most ``reach`` (``inf`` where a lower bound exceeds that for
     every target: the rear axles' distance and the heading change over the turning rate), which
-    target gives it and with which Reeds-Shepp candidate (-1 where not computed, and for
-    Dubins); see :func:`_time_to_targets`."""
+    target gives it and with which Reeds-Shepp candidate (-1 where not computed); see
+    :func:`_time_to_targets`."""
     nt, nx, ny = shape
     out = np.full(shape, np.inf)
     target = np.full(shape, -1, np.int8)
@@ -259,12 +256,12 @@ def free_times(shape, xg, yg, theta, targets, W, d, dubins, reach):
                     near = True
                     break
             if near:
-                out[k, i, j], target[k, i, j], which[k, i, j] = _time_to_targets(xg[i], yg[j], theta[k], targets, W, d, dubins)
+                out[k, i, j], target[k, i, j], which[k, i, j] = _time_to_targets(xg[i], yg[j], theta[k], targets, W, d)
     return out, target, which
 
 
 @njit(parallel=True, cache=True)
-def factor_corrections(u0, target, which, rows, cost, xg, yg, theta, targets, W, d, dubins, oi, oj, ok, wx, wy, wt):
+def factor_corrections(u0, target, which, rows, cost, xg, yg, theta, targets, W, d, oi, oj, ok, wx, wy, wt):
     """``u0(foot) - I[u0](foot)`` for each node with a row (``rows[k, i, j] >= 0``) and control:
     what trilinear interpolation of the free-space time ``u0`` misses at the foot. Added to the
     update, it makes the scheme interpolate ``u - u0`` instead of ``u``: smooth where ``u`` is
@@ -317,9 +314,6 @@ def factor_corrections(u0, target, which, rows, cost, xg, yg, theta, targets, W,
                     if not chosen[q]:
                         continue
                     sx, sy, sphi = relative_pose(px, py, pt, targets[q, 0], targets[q, 1], targets[q, 2], W, d)
-                    if dubins:
-                        foot = min(foot, dubins_path(sx, sy, sphi)[0])
-                        continue
                     for m in range(N_CANDIDATES):
                         if candidates & (1 << m):
                             good, L, _, _, _, _, _, _ = reeds_shepp_candidate(sx, sy, sphi, m)
@@ -476,16 +470,17 @@ class SemiLagrangian:
         if horizon <= 0:
             return 0
         car, grid = problem.car, self.grid
+        if car.controls == "dubins":
+            raise ValueError("the Dubins car's free-space time jumps (forward only): it cannot be factored out")
         targets = goal_targets(problem.goal)
-        dubins = car.controls == "dubins"
         # every corner of a factored node's feet: a foot's rear axle is within tau of the node's,
         # a corner's within a cell (and d times a heading step) of the foot's
         reach = horizon + 2.0 * self.tau + float(np.hypot(*grid.spacing[:2]))
-        u0, target, which = free_times(self.u.shape, grid.x, grid.y, grid.theta, targets, car.W, car.d, dubins, reach)
+        u0, target, which = free_times(self.u.shape, grid.x, grid.y, grid.theta, targets, car.W, car.d, reach)
         chosen = (u0 <= horizon) & ~self.fixed
         self.rows = np.where(chosen, np.cumsum(chosen).reshape(chosen.shape) - 1, -1).astype(np.int32)
         corr = factor_corrections(u0, target, which, self.rows, self.cost, grid.x, grid.y, grid.theta, targets, car.W, car.d,
-                                  dubins, *self.tables)
+                                  *self.tables)
         # a last column: each node's lower bound, the free-space time to a point goal (to a goal
         # set's sampled poses it is not one: the set is larger)
         floor = u0[chosen] if problem.goal.is_point else np.zeros(int(chosen.sum()))
