@@ -457,7 +457,6 @@ class SemiLagrangian:
         self._reached: list[int] = []
         self.rows = np.full(self.u.shape, -1, np.int32)
         self.corr = np.zeros((0, self.tables[0].shape[1] + 1))  # see factor
-        self.factored = 0
         self.u0 = np.zeros((1, 1, 1))  # the factored free-space times, where factoring
 
     def factor(self, problem, horizon: float) -> int:
@@ -486,8 +485,7 @@ class SemiLagrangian:
         floor = u0[chosen] if problem.goal.is_point else np.zeros(int(chosen.sum()))
         self.corr = np.ascontiguousarray(np.concatenate([corr, floor[:, None]], axis=1))
         self.u0 = u0
-        self.factored = int(chosen.sum())
-        return self.factored
+        return int(chosen.sum())
 
     def node_views(self) -> tuple[np.ndarray, np.ndarray]:
         """``u`` and ``fixed`` laid out ``(theta, x, y)`` (the layout seeding writes in)."""

@@ -101,6 +101,9 @@ def solve(
         takes the median error from +1.3% to +0.2% and the solve from 5 s to 22 s); ``inf``
         factors every node. Not used with ``energy_weight`` or the Dubins car (whose free-space
         time jumps).
+    energy_weight : float
+        ``1 - lambda`` of the running cost ``lambda + (1 - lambda) E(v, omega)`` (semi-Lagrangian
+        only); 0 is the time-optimal problem.
     threads : int, optional
         Numba threads (default: all).
     aligned_sweeps : bool
