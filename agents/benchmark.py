@@ -55,13 +55,14 @@ GOAL_CONDITIONED = ["sac_her", "tqc_her"]
 METHODS = [*RL, "bc", "dagger", "expert", "random"]
 HELD_OUT_SEED = 100_000  # held-out starts: resets seeded HELD_OUT_SEED + k, the same for every method
 
-# The grids. timesteps: per RL method; levels and scenarios in order of difficulty.
+# The grids. timesteps: per RL method; rewards: the reward modes of the shapeable methods, one list
+# for all or a list per method (others: "time"); levels and scenarios in order of difficulty.
 GRIDS = {
     "quick": dict(methods=["ppo", "sac", "sac_her", "bc", "expert", "random"], scenarios=["HJCarFree-v0"], levels=["reach"],
                   seeds=2, rewards=["time"], timesteps=dict.fromkeys(RL, 1000), eval_episodes=5, curve_every=500,
                   curve_episodes=3, imitation_scale=0.1),
     "default": dict(methods=["ppo", "sac", "sac_her", "bc", "expert", "random"], scenarios=["HJCarFree-v0"],
-                    levels=list(LEVELS), seeds=5, rewards=["time"],
+                    levels=list(LEVELS), seeds=5, rewards={"ppo": ["time", "shaped"]},
                     timesteps={"ppo": 60_000, "sac": 30_000, "td3": 30_000, "sac_her": 30_000, "tqc_her": 30_000},
                     eval_episodes=50, curve_every=6_000, curve_episodes=10, imitation_scale=1.0),
     "full": dict(methods=METHODS, scenarios=SCENARIOS, levels=list(LEVELS), seeds=10, rewards=["time", "shaped"],
@@ -96,15 +97,24 @@ def plan(grid: str = "default", seeds: int | None = None, methods=None, scenario
         raise ValueError(f"grid must be one of {list(GRIDS)}, got {grid!r}")
     g = GRIDS[grid]
     cells = []
-    for env_id in scenarios or g["scenarios"]:
-        for level in levels or g["levels"]:
-            for method in methods or g["methods"]:
-                for seed in range(seeds or g["seeds"]):
-                    for reward in (g["rewards"] if method in SHAPEABLE else ["time"]):
+    # seed by seed: Ray starts tasks in this order, so a grid stopped part way has every scenario,
+    # level and method at fewer seeds rather than the last levels at none
+    for seed in range(seeds or g["seeds"]):
+        for env_id in scenarios or g["scenarios"]:
+            for level in levels or g["levels"]:
+                for method in methods or g["methods"]:
+                    for reward in _rewards(g["rewards"], method):
                         steps = (g["timesteps"] or {}).get(method) if method in RL else None
                         cells.append(Cell(method, env_id, level, seed, reward, steps, g["eval_episodes"], g["curve_every"],
                                           g["curve_episodes"], g["imitation_scale"]))
     return cells
+
+
+def _rewards(rewards, method: str) -> list[str]:
+    """The reward modes a grid trains ``method`` with."""
+    if method not in SHAPEABLE:
+        return ["time"]
+    return list(rewards.get(method, ["time"]) if isinstance(rewards, dict) else rewards)
 
 
 def load_hyperparams(algo: str, env_id: str) -> dict:
