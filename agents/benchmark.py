@@ -358,8 +358,8 @@ def _iqm_interval(values: np.ndarray, reps: int = 2000, seed: int = 0) -> tuple[
 def aggregate(results: list[dict], reps: int = 2000) -> list[dict]:
     """Per scenario, level, method and reward: the IQM over seeds of the last and the best
     success rate, of achieved / optimal time (over each seed's successes; seeds with none left
-    out) and of the fraction of the optimal time left where episodes failed, each with its 95%
-    interval."""
+    out) and of the fraction of the optimal time left where episodes ran out of time, each with
+    its 95% interval."""
     rows = []
     for (env_id, level, method, reward), runs in _groups(results).items():
         row = {"env_id": env_id, "level": level, "method": method, "reward_mode": reward, "seeds": len(runs)}
@@ -367,7 +367,10 @@ def aggregate(results: list[dict], reps: int = 2000) -> list[dict]:
         row["best_success"] = _iqm_interval([r["best_success"] for r in runs], reps)
         ratios = [r["ratio_mean"] for r in runs if r["success"] > 0 and math.isfinite(r["ratio_mean"])]
         row["ratio"] = _iqm_interval(ratios, reps) if ratios else None
-        left = [np.median([e["remaining"] for e in r["episodes"] if not e["success"]]) for r in runs if r["success"] < 1]
+        # episodes that ran out of time; a collision ends touching a wall or obstacle, where the
+        # grid often has no finite time-to-go (collisions have their own column)
+        timed_out = [[e["remaining"] for e in r["episodes"] if not (e["success"] or e["collision"])] for r in runs]
+        left = [float(np.median(t)) for t in timed_out if t]
         row["left"] = _iqm_interval(left, reps) if left else None
         row["collision"] = float(np.mean([r["collision"] for r in runs]))
         rows.append(row)
@@ -383,9 +386,9 @@ def _fmt(iv, pct: bool) -> str:
 
 def summary_table(rows: list[dict]) -> str:
     """Markdown, a row per scenario, level, method and reward: IQM [95% interval] of success
-    (last, best), achieved / optimal over successes, and time left where episodes failed."""
+    (last, best), achieved / optimal over successes, and time left where episodes ran out of time."""
     lines = ["| scenario | level | method | reward | seeds | success (last) | success (best) | achieved / optimal | "
-             "time left (failures) | collisions |", "|---|---|---|---|---|---|---|---|---|---|"]
+             "time left (timed out) | collisions |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['env_id']} | {r['level']} | {r['method']} | {r['reward_mode']} | {r['seeds']} | "
                      f"{_fmt(r['success'], True)} | {_fmt(r['best_success'], True)} | {_fmt(r['ratio'], False)} | "
@@ -424,7 +427,9 @@ def _figures(results: list[dict], out: Path, reps: int) -> None:
     from rliable import library as rly
     from rliable import metrics
 
-    tasks = sorted({(r["env_id"], r["level"]) for r in results})
+    # scenarios and levels in order of difficulty, as the grids list them
+    rank = {name: i for i, name in enumerate([*SCENARIOS, *LEVELS])}
+    tasks = sorted({(r["env_id"], r["level"]) for r in results}, key=lambda t: (rank.get(t[0], len(rank)), rank.get(t[1], len(rank))))
     methods = sorted({(r["method"], r["reward_mode"]) for r in results})
     seeds = sorted({r["seed"] for r in results})
     by = {(r["env_id"], r["level"], r["method"], r["reward_mode"], r["seed"]): r for r in results}

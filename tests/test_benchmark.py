@@ -3,7 +3,9 @@
 import csv
 import dataclasses
 import json
+import math
 
+import numpy as np
 import pytest
 
 from agents.benchmark import GRIDS, load_hyperparams, main, make_env, plan
@@ -73,3 +75,42 @@ def test_her_trains_on_an_env_that_runs_on_after_success_and_scores_in_steps():
         env.reset(seed=0, options={"start": (goal.x, goal.y, goal.theta)})
         obs, reward, terminated, truncated, info = env.step([0.0, 0.0])
         assert info["is_success"] and reward == 0.0 and terminated == ends
+
+
+def test_aggregate_gives_the_iqm_with_an_interval_and_time_left_where_episodes_ran_out_of_time():
+    from scipy.stats import trim_mean
+
+    from agents.benchmark import aggregate
+
+    def run(seed, success, remaining, collision):
+        eps = [{"success": s, "collision": c, "remaining": r} for s, r, c in zip(success, remaining, collision)]
+        return {"env_id": "HJCarFree-v0", "level": "reach", "method": "sac", "reward_mode": "time", "seed": seed,
+                "success": float(np.mean(success)), "best_success": 1.0, "ratio_mean": 1.2 if any(success) else math.nan,
+                "collision": float(np.mean(collision)), "episodes": eps}
+
+    rates = [[1, 0, 0, 0], [1, 1, 0, 0], [0, 0, 0, 0], [1, 1, 1, 0], [1, 1, 1, 1]]
+    results = [run(k, s, [0.0 if x else 0.5 + 0.1 * k for x in s], [0] * len(s)) for k, s in enumerate(rates)]
+    # a collision's pose touches a wall, where the grid may have no time-to-go: not "time left"
+    results[2]["episodes"][0].update(collision=1, remaining=math.inf)
+    [row] = aggregate(results, reps=200)
+    success = [np.mean(s) for s in rates]
+    assert row["seeds"] == 5 and row["success"][0] == pytest.approx(trim_mean(success, 0.25))
+    assert row["success"][1] <= row["success"][0] <= row["success"][2]
+    assert row["best_success"][0] == 1.0
+    assert row["ratio"][0] == pytest.approx(1.2)  # the seed with no success has no ratio
+    left = [0.5, 0.6, 0.7, 0.8]  # per seed with a timed-out episode; the last seed has none
+    assert row["left"][0] == pytest.approx(trim_mean(left, 0.25)) and math.isfinite(row["left"][2])
+
+
+@pytest.mark.slow
+def test_probe_critic_script_runs_tiny():
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).parents[1] / "benchmarks" / "probe_critic.py"
+    out = subprocess.run([sys.executable, str(script), "--steps", "1200", "--starts", "3"], capture_output=True, text=True,
+                         timeout=600, check=True).stdout
+    stop = next(line for line in out.splitlines() if "Q(s, stop)" in line)
+    assert float(stop.split()[-1]) == pytest.approx(-100.0)  # -1 / (1 - 0.99): the true value of stopping
+    assert "ranks stopping above the expert's action" in out

@@ -207,6 +207,28 @@ def test_factoring_removes_most_of_the_schemes_own_error(car):
     assert np.all(factored.values[near] >= u0[near] - 1e-12)
 
 
+@pytest.mark.slow
+def test_goal_set_factoring_on_request_against_a_dense_sampling_of_the_set(car):
+    """A goal set is factored only on request (``factor_horizon``): u0 is then the time to the
+    nearest of the set's seeding poses. Truth: the free-space time to the nearest of 657 poses
+    spread over the whole set (disc x heading interval), an upper bound within a hair of the
+    exact minimum over the set."""
+    goal = Goal(*GOAL, position_tol=0.05, heading_tol=0.25)
+    grid = Grid((61, 61, 48))
+    starts = interior_starts(np.random.default_rng(5), 150, car)
+    r = np.array([0.0, 1 / 3, 2 / 3, 1.0]) * goal.position_tol
+    a = 2 * np.pi * np.arange(24) / 24
+    xy = [(goal.x, goal.y)] + [(goal.x + ri * np.cos(ai), goal.y + ri * np.sin(ai)) for ri in r[1:] for ai in a]
+    targets = np.array([(px, py, goal.theta + h) for px, py in xy for h in np.linspace(-1, 1, 9) * goal.heading_tol])
+    truth = free_space_time(car, starts[:, None, :], targets[None, :, :]).min(axis=1)
+    factored = solve(car, grid, goal=goal, quiet=True, seed_horizon=0.1, factor_horizon=0.6)
+    plain = solve(car, grid, goal=goal, quiet=True, seed_horizon=0.1)
+    assert factored.info.factored > 0 and plain.info.factored == 0  # off by default for goal sets
+    errors = [np.abs(vf.time_to_go(*starts.T) / truth - 1) for vf in (factored, plain)]
+    assert errors[0].mean() < 0.5 * errors[1].mean(), [e.mean() for e in errors]
+    assert errors[0].mean() < 0.01 and np.percentile(errors[0], 95) < 0.03, errors[0]
+
+
 def test_paper_scheme_overestimates(car):
     vf = solve(car, Grid((61, 61, 48)), goal=GOAL, scheme="paper", quiet=True)
     starts = interior_starts(np.random.default_rng(10), 150, car)
