@@ -213,31 +213,75 @@ def _ties(m: int) -> int:
 TIES = np.array([_ties(m) for m in range(N_CANDIDATES)], dtype=np.int64)
 
 
-@njit(cache=True, inline="always")
-def _time_to_targets(x, y, theta, targets, W, d):
+# Slack on the triangle inequality's bounds: the Reeds-Shepp formulas' rounding
+TRIANGLE_SLACK = 1e-9
+
+
+def target_distances(targets: np.ndarray, W: float, d: float) -> np.ndarray:
+    """The free-space time between every two poses of ``targets`` (symmetric: a Reeds-Shepp path
+    run backwards is one), for :func:`_time_to_targets`' bounds."""
+    m = len(targets)
+    out = np.zeros((m, m))
+    for a in range(m):
+        for b in range(m):
+            if a != b:
+                px, py, phi = relative_pose(*targets[a], *targets[b], W, d)
+                out[a, b] = reeds_shepp_search(px, py, phi)[0] / W
+    return np.maximum(out, out.T)
+
+
+@njit(cache=True)
+def _time_to_targets(x, y, theta, targets, between, W, d):
     """The least free-space (Reeds-Shepp) time from ``(x, y, theta)`` to the poses of
-    ``targets``, which one gives it, and with which candidate. Every target gets the full
-    search: the scheme needs this exact at the nodes (see :func:`factor_corrections`)."""
+    ``targets``, which one gives it, and with which candidate: exact, as the scheme needs it at
+    the nodes (see :func:`factor_corrections`).
+
+    Best first: each target starts at a lower bound on its time (the rear axles' distance at unit
+    speed, and the heading change over the turning rate), and every exact time ``t_q`` bounds the
+    others by the triangle inequality, ``t_k >= t_q - between[q, k]``. The full search runs only for
+    a target whose bound is the least left and below the best time found, so the result is the
+    same as searching every target, at a fraction of the cost: near one another the targets bound
+    one another closely."""
+    m = targets.shape[0]
+    low = np.empty(m)
+    done = np.zeros(m, np.bool_)
+    c, s = math.cos(theta), math.sin(theta)
+    for q in range(m):
+        gt = targets[q, 2]
+        rear = math.hypot(targets[q, 0] - d * math.cos(gt) - x + d * c, targets[q, 1] - d * math.sin(gt) - y + d * s)
+        turn = abs((gt - theta + math.pi) % (2.0 * math.pi) - math.pi) / W
+        low[q] = max(rear, turn) - TRIANGLE_SLACK
     best = np.inf
     target = -1
     which = -1
-    for q in range(targets.shape[0]):
+    while True:
+        q, least = -1, np.inf
+        for k in range(m):
+            if not done[k] and low[k] < least:
+                q, least = k, low[k]
+        # every target left is bounded below by the best: done (with the slack, one that ties
+        # the best exactly is still searched, and ties go to the lower index, as in order)
+        if q < 0 or least >= best:
+            break
+        done[q] = True
         px, py, phi = relative_pose(x, y, theta, targets[q, 0], targets[q, 1], targets[q, 2], W, d)
-        L, m, _, _, _, _, _, _ = reeds_shepp_search(px, py, phi)
-        if L < best:
-            best = L
-            target = q
-            which = m
-    return best / W, target, which
+        L, index, _, _, _, _, _, _ = reeds_shepp_search(px, py, phi)
+        t = L / W
+        if t < best or (t == best and q < target):
+            best, target, which = t, q, index
+        for k in range(m):
+            if not done[k]:
+                low[k] = max(low[k], t - between[q, k] - TRIANGLE_SLACK)
+    return best, target, which
 
 
 @njit(parallel=True, cache=True)
-def free_times(shape, xg, yg, theta, targets, W, d, reach):
+def free_times(shape, xg, yg, theta, targets, between, W, d, reach):
     """The free-space time to the nearest pose of ``targets`` at every node (laid out ``(theta,
     x, y)``) where it may be at most ``reach`` (``inf`` where a lower bound exceeds that for
     every target: the rear axles' distance and the heading change over the turning rate), which
     target gives it and with which Reeds-Shepp candidate (-1 where not computed); see
-    :func:`_time_to_targets`."""
+    :func:`_time_to_targets` (``between``: :func:`target_distances`)."""
     nt, nx, ny = shape
     out = np.full(shape, np.inf)
     target = np.full(shape, -1, np.int8)
@@ -256,7 +300,7 @@ def free_times(shape, xg, yg, theta, targets, W, d, reach):
                     near = True
                     break
             if near:
-                out[k, i, j], target[k, i, j], which[k, i, j] = _time_to_targets(xg[i], yg[j], theta[k], targets, W, d)
+                out[k, i, j], target[k, i, j], which[k, i, j] = _time_to_targets(xg[i], yg[j], theta[k], targets, between, W, d)
     return out, target, which
 
 
@@ -475,7 +519,8 @@ class SemiLagrangian:
         # every corner of a factored node's feet: a foot's rear axle is within tau of the node's,
         # a corner's within a cell (and d times a heading step) of the foot's
         reach = horizon + 2.0 * self.tau + float(np.hypot(*grid.spacing[:2]))
-        u0, target, which = free_times(self.u.shape, grid.x, grid.y, grid.theta, targets, car.W, car.d, reach)
+        between = target_distances(targets, car.W, car.d)
+        u0, target, which = free_times(self.u.shape, grid.x, grid.y, grid.theta, targets, between, car.W, car.d, reach)
         chosen = (u0 <= horizon) & ~self.fixed
         self.rows = np.where(chosen, np.cumsum(chosen).reshape(chosen.shape) - 1, -1).astype(np.int32)
         corr = factor_corrections(u0, target, which, self.rows, self.cost, grid.x, grid.y, grid.theta, targets, car.W, car.d,

@@ -484,3 +484,27 @@ def test_kinks_count_reversals_between_driving_runs_only():
     assert r.kinks == 2  # F F F | B B B | F F F: the jitter and the pivot are not kinks
     np.testing.assert_array_equal(r.kink_indices(), [8, 11])
     assert len(r.kink_indices(min_run=0.0)) == 4  # every sign change of v between driving steps
+
+
+def test_free_times_to_a_goal_set_equal_the_search_over_every_target(car):
+    """The best-first search with triangle-inequality bounds gives what searching every target
+    in order gives: the same time, target and Reeds-Shepp candidate."""
+    from planners.reeds_shepp import reeds_shepp_search, relative_pose
+    from planners.semi_lagrangian import free_times, goal_targets, target_distances
+
+    grid = Grid((41, 41, 36))
+    rng = np.random.default_rng(7)
+    for goal in (Goal(0.5, 0.5, 0.0, 0.05, 0.25), Goal(0.2, -0.3, 2.0, 0.02, 0.1), Goal(0.0, 0.1, 0.0, 0.1, np.pi)):
+        targets = goal_targets(goal)
+        shape = (len(grid.theta), len(grid.x), len(grid.y))
+        u0, target, which = free_times(shape, grid.x, grid.y, grid.theta, targets, target_distances(targets, car.W, car.d),
+                                       car.W, car.d, 0.8)
+        nodes = np.argwhere(np.isfinite(u0))
+        assert len(nodes) > 1000
+        for k, i, j in nodes[rng.choice(len(nodes), 400, replace=False)]:
+            best = (np.inf, -1, -1)
+            for q, pose in enumerate(targets):
+                length, index = reeds_shepp_search(*relative_pose(grid.x[i], grid.y[j], grid.theta[k], *pose, car.W, car.d))[:2]
+                if length / car.W < best[0]:
+                    best = (length / car.W, q, index)
+            assert (u0[k, i, j], target[k, i, j], which[k, i, j]) == best
