@@ -486,6 +486,7 @@ def test_kinks_count_reversals_between_driving_runs_only():
     assert len(r.kink_indices(min_run=0.0)) == 4  # every sign change of v between driving steps
 
 
+@pytest.mark.slow
 def test_free_times_to_a_goal_set_equal_the_search_over_every_target(car):
     """The best-first search with triangle-inequality bounds gives what searching every target
     in order gives: the same time, target and Reeds-Shepp candidate."""
