@@ -19,6 +19,10 @@ def steps_per_second(env_id: str, n: int = 20000, **kwargs) -> float:
     env = gym.make(env_id, **kwargs)
     env.reset(seed=0)
     env.action_space.seed(0)
+    for _ in range(100):  # compile (or load) the numba kernels outside the timing
+        _, _, term, trunc, _ = env.step(env.action_space.sample())
+        if term or trunc:
+            env.reset()
     actions = [env.action_space.sample() for _ in range(n)]
     t = time.perf_counter()
     for a in actions:
@@ -33,7 +37,7 @@ def main():
     gym.make("HJCar-v0").reset(seed=0)  # solve or load the cached value functions first
     hj = steps_per_second("HJCar-v0")
     pend = steps_per_second("Pendulum-v1")
-    print(f"HJCar-v0 (pymunk collision on): {hj:,.0f} steps/s")
+    print(f"HJCar-v0 (exact collision check): {hj:,.0f} steps/s")
     print(f"Pendulum-v1:                    {pend:,.0f} steps/s")
     print(f"ratio HJCar / Pendulum:         {hj / pend:.2f}")
     try:
