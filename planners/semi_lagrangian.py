@@ -230,6 +230,15 @@ def target_distances(targets: np.ndarray, W: float, d: float) -> np.ndarray:
     return np.maximum(out, out.T)
 
 
+@njit(cache=True, inline="always")
+def _lower_bound(x, y, c, s, theta, gx, gy, gt, W, d):
+    """A lower bound on the free-space time from ``(x, y, theta)`` (``c, s`` its cosine and sine)
+    to ``(gx, gy, gt)``: the rear axle moves at unit speed at most, the heading at ``W``."""
+    rear = math.hypot(gx - d * math.cos(gt) - x + d * c, gy - d * math.sin(gt) - y + d * s)
+    turn = abs((gt - theta + math.pi) % (2.0 * math.pi) - math.pi) / W
+    return max(rear, turn)
+
+
 @njit(cache=True)
 def _time_to_targets(x, y, theta, targets, between, W, d):
     """The least free-space (Reeds-Shepp) time from ``(x, y, theta)`` to the poses of
@@ -240,17 +249,15 @@ def _time_to_targets(x, y, theta, targets, between, W, d):
     speed, and the heading change over the turning rate), and every exact time ``t_q`` bounds the
     others by the triangle inequality, ``t_k >= t_q - between[q, k]``. The full search runs only for
     a target whose bound is the least left and below the best time found, so the result is the
-    same as searching every target, at a fraction of the cost: near one another the targets bound
-    one another closely."""
+    same as searching every target, at about half the cost for the maps' goal sets (their poses
+    lie close together, so an exact time bounds the others closely; from afar, not closely enough
+    to skip most of them)."""
     m = targets.shape[0]
     low = np.empty(m)
     done = np.zeros(m, np.bool_)
     c, s = math.cos(theta), math.sin(theta)
     for q in range(m):
-        gt = targets[q, 2]
-        rear = math.hypot(targets[q, 0] - d * math.cos(gt) - x + d * c, targets[q, 1] - d * math.sin(gt) - y + d * s)
-        turn = abs((gt - theta + math.pi) % (2.0 * math.pi) - math.pi) / W
-        low[q] = max(rear, turn) - TRIANGLE_SLACK
+        low[q] = _lower_bound(x, y, c, s, theta, targets[q, 0], targets[q, 1], targets[q, 2], W, d) - TRIANGLE_SLACK
     best = np.inf
     target = -1
     which = -1
@@ -293,10 +300,7 @@ def free_times(shape, xg, yg, theta, targets, between, W, d, reach):
         for j in range(ny):
             near = False
             for q in range(targets.shape[0]):
-                gx, gy, gt = targets[q, 0], targets[q, 1], targets[q, 2]
-                turn = abs((gt - theta[k] + math.pi) % (2.0 * math.pi) - math.pi) / W
-                rear = math.hypot(gx - d * math.cos(gt) - xg[i] + d * c, gy - d * math.sin(gt) - yg[j] + d * s)
-                if turn <= reach and rear <= reach:
+                if _lower_bound(xg[i], yg[j], c, s, theta[k], targets[q, 0], targets[q, 1], targets[q, 2], W, d) <= reach:
                     near = True
                     break
             if near:
