@@ -5,9 +5,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
+from numba.typed import List
 
 from planners import free_space_time
-from planners.geometry import flow_pose
+from planners.geometry import flow_pose, flow_poses
 from planners.policy import exact_candidates, expert_control, expert_controls
 
 from hjenv.car_env import HJCarEnv
@@ -35,6 +37,45 @@ def pose_and_goal(observation) -> tuple[tuple[float, float, float], tuple[float,
     return (x, y, theta), (x + c * dx - s * dy, y + s * dx + c * dy, theta + math.atan2(gs, gc))
 
 
+@njit(cache=True)
+def _decode_box(o):
+    """Poses and goal poses from a batch of Box observations (see ``HJCarEnv``)."""
+    n = o.shape[0]
+    poses = np.empty((n, 3))
+    goals = np.empty((n, 3))
+    for q in range(n):
+        theta = math.atan2(o[q, 3], o[q, 2])
+        c, s = math.cos(theta), math.sin(theta)
+        poses[q, 0], poses[q, 1], poses[q, 2] = o[q, 0], o[q, 1], theta
+        goals[q, 0] = o[q, 0] + c * o[q, 4] - s * o[q, 5]
+        goals[q, 1] = o[q, 1] + s * o[q, 4] + c * o[q, 5]
+        goals[q, 2] = theta + math.atan2(o[q, 7], o[q, 6])
+    return poses, goals
+
+
+@njit(cache=True)
+def _match(poses, goals, goal_poses, last_end, last_action, has_last):
+    """For each row: the nearest of ``goal_poses`` to its goal, and the last action of its VecEnv
+    index ``(v, omega, True)`` where the car is where that action led (the same episode), else
+    ``(0, 0, False)``; ``has_last`` is empty where there is no last batch of this size."""
+    n = poses.shape[0]
+    gids = np.zeros(n, np.int64)
+    prev_v = np.zeros(n)
+    prev_w = np.zeros(n)
+    has_prev = np.zeros(n, np.bool_)
+    for q in range(n):
+        best = np.inf
+        for g in range(goal_poses.shape[0]):
+            dist = math.hypot(goals[q, 0] - goal_poses[g, 0], goals[q, 1] - goal_poses[g, 1]) + abs(
+                math.sin(0.5 * (goals[q, 2] - goal_poses[g, 2])))
+            if dist < best:
+                best, gids[q] = dist, g
+        if has_last.shape[0] == n and has_last[q] and abs(last_end[q, 0] - poses[q, 0]) < 1e-4 and abs(
+                last_end[q, 1] - poses[q, 1]) < 1e-4 and abs(math.sin(last_end[q, 2] - poses[q, 2])) < 1e-4:
+            prev_v[q], prev_w[q], has_prev[q] = last_action[q, 0], last_action[q, 1], True
+    return gids, prev_v, prev_w, has_prev
+
+
 class HJExpert:
     """Optimal controls from the solver's value functions, with SB3's ``predict`` interface.
 
@@ -43,8 +84,7 @@ class HJExpert:
     manoeuvre into the goal set is collision-free, it steps down the exact time instead, so it
     never dithers at the goal region; and it never takes the exact reverse of its last step,
     which would undo it and repeat. The choice is :func:`planners.policy.expert_control`, in
-    numba over all candidates at once; a batch of observations (a VecEnv's) is one parallel call
-    per goal.
+    numba over all candidates at once; a batch of observations (a VecEnv's) is one parallel call.
 
     Parameters
     ----------
@@ -64,21 +104,30 @@ class HJExpert:
         self.env = base_env(env)
         self.handover = float(handover)
         self.hysteresis = float(hysteresis)
-        self._last: dict[int, tuple[np.ndarray, np.ndarray]] = {}  # slot -> (expected pose, action)
+        # per VecEnv index: where the last action led, the action, whether there is one
+        self._last_end = np.zeros((0, 3))
+        self._last_action = np.zeros((0, 2))
+        self._has_last = np.zeros(0, dtype=bool)
         self._args: dict[int, tuple] = {}  # goal id -> (value function, policy_args)
+        self._stacks: dict[tuple, tuple] = {}  # goal ids -> (their policy_args, batch_args or None)
         self.observation_space = self.env.observation_space
         self.action_space = self.env.action_space
         self._bounds = tuple(tuple(float(b) for b in bound) for bound in self.env.car.control_bounds)
+        self._goals, self._goal_array = None, np.zeros((0, 3))
 
     def goal_index(self, goal: np.ndarray) -> int:
         """Which of the env's goals an observed goal pose is (the nearest one)."""
         return int(self._goal_indices(np.asarray(goal, dtype=float)[None, :])[0])
 
     def _goal_indices(self, goals: np.ndarray) -> np.ndarray:
-        g = np.array([gl.pose for gl in self.env.goals])
-        d = np.hypot(goals[:, None, 0] - g[None, :, 0], goals[:, None, 1] - g[None, :, 1]) + \
-            np.abs(np.sin(0.5 * (goals[:, None, 2] - g[None, :, 2])))
-        return np.argmin(d, axis=1)
+        goals = np.ascontiguousarray(goals, dtype=float)
+        return _match(goals, goals, self._goal_poses(), self._last_end, self._last_action, np.zeros(0, dtype=bool))[0]
+
+    def _goal_poses(self) -> np.ndarray:
+        """The env's goal poses ``(n, 3)`` (a new map brings new goals)."""
+        if self._goals is not self.env.goals:
+            self._goals, self._goal_array = self.env.goals, np.array([g.pose for g in self.env.goals], dtype=float)
+        return self._goal_array
 
     def policy_args(self, goal_id: int) -> tuple:
         """The arrays :func:`planners.policy.expert_control` reads after the pose and the
@@ -100,12 +149,37 @@ class HJExpert:
                 np.array([goal.x, goal.y, goal.theta, goal.position_tol, goal.heading_tol]),
                 targets,
                 free_space_time(car, goal.pose, targets),
+                # between[q, k]: from target k to target q
+                free_space_time(car, targets[None, :, :], targets[:, None, :]),
                 0.0 if vf.energy_weight else self.handover,  # the free-space time is not the energy-weighted value
                 exact_candidates(car.control_set, car.controls),
                 car.controls == "dubins",
                 *vf.problem.geometry.motion_args,
             ))
         return cached[1]
+
+    def batch_args(self, goal_ids: tuple[int, ...]) -> tuple | None:
+        """The arrays :func:`planners.policy.expert_controls` reads after the previous actions,
+        for the goals ``goal_ids`` (row ``i`` of a batch then names its goal by its position in
+        ``goal_ids``); ``None`` where the goals do not share the grid, controls and collision rule
+        (then each goal is a batch of its own)."""
+        per = [self.policy_args(g) for g in goal_ids]
+        cached = self._stacks.get(goal_ids)
+        if cached is not None and all(a is b for a, b in zip(cached[0], per)):
+            return cached[1]
+        first = per[0]
+        own = (0, 7, 8, 9, 10, 11)  # value function, goal, targets, offsets, between, handover
+        shared = [k for k in range(len(first)) if k not in own]
+        same = all(np.shape(p[k]) == np.shape(first[k]) for p in per[1:] for k in own) and all(
+            np.array_equal(p[k], first[k]) for p in per[1:] for k in shared)
+        args = None
+        if same:
+            stacked = {0: List([p[0] for p in per])}
+            for k in own[1:]:
+                stacked[k] = np.ascontiguousarray(np.stack([np.asarray(p[k], dtype=float) for p in per]))
+            args = tuple(stacked.get(k, first[k]) for k in range(len(first)))
+        self._stacks[goal_ids] = (per, args)
+        return args
 
     def action(self, pose: np.ndarray, goal_id: int, previous: np.ndarray | None = None) -> np.ndarray:
         """The expert's ``(v, omega)`` at an exact pose for the env's goal ``goal_id``, given the
@@ -129,36 +203,24 @@ class HJExpert:
         else:
             o = np.asarray(observation, dtype=float)
             batched = o.ndim == 2
-            o = np.atleast_2d(o)
-            theta = np.arctan2(o[:, 3], o[:, 2])
-            c, s = np.cos(theta), np.sin(theta)
-            poses = np.column_stack([o[:, 0], o[:, 1], theta])
-            goals = np.column_stack([o[:, 0] + c * o[:, 4] - s * o[:, 5], o[:, 1] + s * o[:, 4] + c * o[:, 5],
-                                     theta + np.arctan2(o[:, 7], o[:, 6])])
+            poses, goals = _decode_box(np.ascontiguousarray(np.atleast_2d(o)))
         n = len(poses)
-        prev_v, prev_w, has_prev = np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
-        for slot in range(n):
-            prev_v[slot], prev_w[slot], has_prev[slot] = self._previous(slot, *poses[slot].tolist())
-        gids = self._goal_indices(goals)
-        actions = np.empty((n, 2))
-        for gid in np.unique(gids):
-            rows = np.flatnonzero(gids == gid)
-            actions[rows] = expert_controls(np.ascontiguousarray(poses[rows]), prev_v[rows], prev_w[rows], has_prev[rows],
-                                            *self.policy_args(int(gid)))
+        gids, prev_v, prev_w, has_prev = _match(poses, goals, self._goal_poses(), self._last_end, self._last_action, self._has_last)
+        present = np.unique(gids)
+        args = self.batch_args(tuple(int(g) for g in present))
+        if args is not None:
+            actions = expert_controls(poses, np.searchsorted(present, gids), prev_v, prev_w, has_prev, *args)
+        else:
+            actions = np.empty((n, 2))
+            for gid in present:
+                rows = np.flatnonzero(gids == gid)
+                actions[rows] = expert_controls(poses[rows], np.zeros(len(rows), np.int64), prev_v[rows], prev_w[rows],
+                                                has_prev[rows], *self.batch_args((int(gid),)))
         car = self.env.car
-        ends = car.flow(poses, np.clip(actions, *self._bounds), self.env.dt)
-        for slot in range(n):
-            self._last[slot] = (ends[slot], actions[slot])
+        self._last_end = flow_poses(poses, np.clip(actions, *self._bounds), float(self.env.dt), car.W, car.d)
+        self._last_action, self._has_last = actions, np.ones(n, dtype=bool)
         actions = actions.astype(np.float32)
         return (actions if batched else actions[0]), state
-
-    def _previous(self, slot: int, x: float, y: float, theta: float) -> tuple[float, float, bool]:
-        """The last action of VecEnv index ``slot``, ``(v, omega, True)``, if the car is where it
-        led (the same episode), else ``(0, 0, False)``."""
-        last = self._last.get(slot)
-        if last is not None and abs(last[0][0] - x) < 1e-4 and abs(last[0][1] - y) < 1e-4 and abs(math.sin(last[0][2] - theta)) < 1e-4:
-            return float(last[1][0]), float(last[1][1]), True
-        return 0.0, 0.0, False
 
     def _one(self, pose, goal) -> np.ndarray:
         """One observation's action, in plain floats (numpy's per-call costs dominate here)."""
@@ -166,11 +228,16 @@ class HJExpert:
         gid = 0
         if len(self.env.goals) > 1:
             gid = int(self._goal_indices(np.asarray(goal, dtype=float)[None, :])[0])
-        v, w = expert_control(x, y, theta, *self._previous(0, x, y, theta), *self.policy_args(gid))
+        prev_v, prev_w, has_prev = 0.0, 0.0, False
+        if len(self._has_last) == 1 and self._has_last[0]:
+            ex, ey, et = self._last_end[0].tolist()
+            if abs(ex - x) < 1e-4 and abs(ey - y) < 1e-4 and abs(math.sin(et - theta)) < 1e-4:
+                prev_v, prev_w, has_prev = float(self._last_action[0, 0]), float(self._last_action[0, 1]), True
+        v, w = expert_control(x, y, theta, prev_v, prev_w, has_prev, *self.policy_args(gid))
         car = self.env.car
         (v_lo, w_lo), (v_hi, w_hi) = self._bounds
         end = flow_pose(x, y, theta, min(max(v, v_lo), v_hi), min(max(w, w_lo), w_hi), self.env.dt, car.W, car.d)
-        self._last[0] = (end, (v, w))
+        self._last_end, self._last_action, self._has_last = np.array([end]), np.array([[v, w]]), np.ones(1, dtype=bool)
         return np.array([v, w], dtype=np.float32)
 
     def __call__(self, observation):

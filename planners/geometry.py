@@ -206,6 +206,15 @@ def flow_pose(x, y, theta, v, w, t, W, d):
     return rx + d * math.cos(theta1), ry + d * math.sin(theta1), theta1
 
 
+@njit(cache=True)
+def flow_poses(states, controls, t, W, d):
+    """:func:`flow_pose` for each row of ``states`` ``(n, 3)`` and ``controls`` ``(n, 2)``."""
+    out = np.empty((states.shape[0], 3))
+    for q in range(states.shape[0]):
+        out[q, 0], out[q, 1], out[q, 2] = flow_pose(states[q, 0], states[q, 1], states[q, 2], controls[q, 0], controls[q, 1], t, W, d)
+    return out
+
+
 @njit(cache=True, inline="always")
 def _first_cos_below(g0, sigma, a):
     """The least ``s >= 0`` with ``cos(g0 + sigma s) <= a`` (``inf`` if none)."""
@@ -288,11 +297,22 @@ def first_contact(x, y, theta, v, w, duration, bounds, edges, footprint, radius,
         return t_wall
     end = min(duration, t_wall)
     rate = w * W
+    c, s = math.cos(theta), math.sin(theta)
+    # Only the edges that the swept footprint can come near are checked after the first pose:
+    # within the largest vertex distance from the turning centre, or the footprint's radius from
+    # the centre's straight path. Between poses no edge is crossed (the clearance stays above
+    # CONTACT / 2), so the footprint's distance to those edges is its clearance.
+    near = np.empty(edges.shape[0], np.int64)
+    n_near = 0
     if abs(rate) <= 1e-12:
         speed = abs(v)
+        ex, ey = x + v * end * c, y + v * end * s
+        for e in range(edges.shape[0]):
+            if _segment_segment(x, y, ex, ey, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]) <= radius + 2.0 * CONTACT:
+                near[n_near] = e
+                n_near += 1
     else:
         # every point turns about the centre: its speed is |rate| times its distance from it
-        c, s = math.cos(theta), math.sin(theta)
         cx = x - d * c - v / rate * s
         cy = y - d * s + v / rate * c
         far = 0.0
@@ -300,20 +320,44 @@ def first_contact(x, y, theta, v, w, duration, bounds, edges, footprint, radius,
             far = max(far, math.hypot(x + c * footprint[q, 0] - s * footprint[q, 1] - cx,
                                       y + s * footprint[q, 0] + c * footprint[q, 1] - cy))
         speed = abs(rate) * far
+        for e in range(edges.shape[0]):
+            if _point_segment(cx, cy, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]) <= far + 2.0 * CONTACT:
+                near[n_near] = e
+                n_near += 1
+    clear = _obstacle_clearance(x, y, c, s, np.inf, edges, footprint, radius)
+    if clear <= CONTACT:
+        return 0.0
+    if speed == 0.0 or n_near == 0:
+        return t_wall
     t = 0.0
     for _ in range(MAX_ADVANCES):
-        px, py, pt = flow_pose(x, y, theta, v, w, t, W, d)
-        clear = _obstacle_clearance(px, py, math.cos(pt), math.sin(pt), np.inf, edges, footprint, radius)
-        if clear <= CONTACT:
-            return t
-        if speed == 0.0:
-            return t_wall
         # the clearance stays above CONTACT / 2 for this long (no point moves faster than
         # ``speed``); aiming below CONTACT, the steps reach it in finitely many
         t += (clear - 0.5 * CONTACT) / speed
         if t >= end:
             return t_wall
+        px, py, pt = flow_pose(x, y, theta, v, w, t, W, d)
+        clear = _edges_distance(px, py, math.cos(pt), math.sin(pt), edges, near, n_near, footprint)
+        if clear <= CONTACT:
+            return t
     return t
+
+
+@njit(cache=True)
+def _edges_distance(x, y, c, s, edges, near, n_near, footprint):
+    """The footprint's distance to the edges ``near[:n_near]`` (outside every obstacle), placed
+    at ``(x, y)`` turned by ``(c, s)``."""
+    m = footprint.shape[0]
+    best = np.inf
+    for q in range(m):
+        ax = x + c * footprint[q - 1, 0] - s * footprint[q - 1, 1]
+        ay = y + s * footprint[q - 1, 0] + c * footprint[q - 1, 1]
+        bx = x + c * footprint[q, 0] - s * footprint[q, 1]
+        by = y + s * footprint[q, 0] + c * footprint[q, 1]
+        for n in range(n_near):
+            e = near[n]
+            best = min(best, _segment_segment(ax, ay, bx, by, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]))
+    return best
 
 
 @njit(parallel=True, cache=True)

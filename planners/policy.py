@@ -27,7 +27,7 @@ from numba import njit, prange
 
 from .geometry import CONTACT, clearance, first_contact, flow_pose
 from .interpolation import REACHABLE, interpolate_point
-from .reeds_shepp import DUBINS_WORDS, RS_WORDS, dubins_path, free_time, reeds_shepp_best, relative_pose
+from .reeds_shepp import DUBINS_WORDS, RS_WORDS, dubins_path, free_time, free_time_bound, reeds_shepp_best, relative_pose
 from .seeding import free_path_time
 from .value_function import LOOKAHEAD_STEPS  # the same horizons as ValueFunction.lookahead_values
 
@@ -54,8 +54,9 @@ def exact_candidates(control_set: np.ndarray, controls: str) -> np.ndarray:
 
 @njit(cache=True)
 def _path_controls(x, y, theta, gx, gy, gtheta, dubins, W, d, dt):
-    """The free-space manoeuvre's average control over its first ``dt``, and its first segment's
-    control scaled to end with the step (or the full control where the segment is longer)."""
+    """The free-space manoeuvre's average control over its first ``dt``, its first segment's
+    control scaled to end with the step (or the full control where the segment is longer), and
+    that segment's duration."""
     px, py, phi = relative_pose(x, y, theta, gx, gy, gtheta, W, d)
     letters = np.zeros(5, dtype=np.int64)
     lengths = np.zeros(5)
@@ -72,6 +73,7 @@ def _path_controls(x, y, theta, gx, gy, gtheta, dubins, W, d, dt):
     left = dt
     av, aw = 0.0, 0.0
     fv, fw, first = 0.0, 0.0, True
+    first_duration = 0.0
     for i in range(5):
         if letters[i] == 0 or abs(lengths[i]) < 1e-12:
             continue
@@ -81,13 +83,14 @@ def _path_controls(x, y, theta, gx, gy, gtheta, dubins, W, d, dt):
         if first:
             scale = min(1.0, duration / dt)
             fv, fw, first = v * scale, w * scale, False
+            first_duration = duration
         h = min(left, duration)
         av += v * h / dt
         aw += w * h / dt
         left -= h
         if left <= 0.0:
             break
-    return av, aw, fv, fw
+    return av, aw, fv, fw, first_duration
 
 
 @njit(cache=True, inline="always")
@@ -97,12 +100,14 @@ def _in_goal(x, y, theta, goal):
 
 
 @njit(cache=True)
-def _lookahead(x, y, theta, v, w, cost, u, grid, tau, bounds, edges, footprint, radius, W, d):
+def _lookahead(x, y, theta, v, w, cost, u, grid, tau, clear0, speed, bounds, edges, footprint, radius, W, d):
     """``min_h [h cost + u(flow(s, c, h))]`` over the lookahead horizons, a longer horizon only
-    while the footprint stays clear on the way (``>= REACHABLE`` where no foot is reachable)."""
+    while the footprint stays clear on the way (``>= REACHABLE`` where no foot is reachable).
+    ``clear0``: the pose's clearance; ``speed``: the body's under the control (see
+    :func:`_body_speed`): a pose is clear without a check while they prove it."""
     best = np.inf
     for n in range(1, LOOKAHEAD_STEPS + 1):
-        if n > 1:
+        if n > 1 and clear0 - speed * (n - 1) * tau <= CONTACT:
             bx, by, bt = flow_pose(x, y, theta, v, w, (n - 1) * tau, W, d)
             if clearance(bx, by, bt, bounds, edges, footprint, radius) <= CONTACT:
                 break
@@ -113,25 +118,52 @@ def _lookahead(x, y, theta, v, w, cost, u, grid, tau, bounds, edges, footprint, 
     return best if best < np.inf else 2.0 * REACHABLE
 
 
+@njit(cache=True, inline="always")
+def _body_speed(v, w, footprint, W, d):
+    """The greatest speed of a point of the footprint under ``(v, w)``: the rear axle moves at
+    ``|v|`` and the body turns about it at ``W |w|`` (a point of the footprint is no farther
+    from the rear axle than its farthest vertex). A pose of clearance ``c`` stays clear for
+    ``(c - CONTACT) / speed``."""
+    far = 0.0
+    for q in range(footprint.shape[0]):
+        far = max(far, math.hypot(footprint[q, 0] + d, footprint[q, 1]))
+    return abs(v) + W * abs(w) * far
+
+
+@njit(cache=True, inline="always")
+def _step_clear(x, y, theta, v, w, dt, clear0, bounds, edges, footprint, radius, W, d, reach):
+    """Whether the step of ``dt`` under ``(v, w)`` is collision-free: proven by the pose's
+    clearance ``clear0`` where the body cannot cover it in ``dt``, else checked exactly."""
+    if clear0 - _body_speed(v, w, footprint, W, d) * dt > CONTACT:
+        return True
+    return first_contact(x, y, theta, v, w, dt, bounds, edges, footprint, radius, W, d, reach) == np.inf
+
+
 @njit(cache=True)
-def _handover_target(x, y, theta, goal, targets, offsets, handover, dubins, bounds, edges, footprint, radius, W, d, reach):
+def _handover_target(x, y, theta, goal, targets, offsets, between, handover, dubins, bounds, edges, footprint, radius, W, d, reach):
     """The index of the quickest target within ``handover`` whose free-space manoeuvre is
-    collision-free, or -1.
+    collision-free and its time, or ``(-1, inf)``.
 
     Best first, lazily: each target starts at a lower bound on its time, the larger of its rear
     axle's distance (unit speed) and ``t(s, centre) - offsets[k]`` (the triangle inequality,
     ``offsets[k]`` being the time between the goal pose and target ``k``); its exact time is computed
     only when its bound is the least left, and it is checked for collisions only when its exact
-    time is. So the first target checked clear is the quickest clear one.
+    time is. Each exact time ``t_q`` bounds the others likewise, ``t_k >= t_q - between[q, k]``
+    (``between[q, k]``: the time from target ``k`` to target ``q``). So the first target checked
+    clear is the quickest clear one. Far from the goal a
+    bound on the time to the centre rules every target out before any exact time.
     """
     m = targets.shape[0]
+    c, s = math.cos(theta), math.sin(theta)
+    if free_time_bound(x, y, c, s, theta, goal[0], goal[1], goal[2], W, d) - offsets.max() > handover:
+        return -1, np.inf
+    t_centre = free_time(x, y, theta, goal[0], goal[1], goal[2], dubins, W, d)
+    if t_centre - offsets.max() > handover:
+        return -1, np.inf
     key = np.empty(m)
     exact = np.zeros(m, dtype=np.bool_)
     alive = np.ones(m, dtype=np.bool_)
-    rx, ry = x - d * math.cos(theta), y - d * math.sin(theta)
-    t_centre = free_time(x, y, theta, goal[0], goal[1], goal[2], dubins, W, d)
-    if t_centre - offsets.max() > handover:
-        return -1
+    rx, ry = x - d * c, y - d * s
     for k in range(m):
         gx, gy = targets[k, 0] - d * math.cos(targets[k, 2]), targets[k, 1] - d * math.sin(targets[k, 2])
         key[k] = max(math.hypot(gx - rx, gy - ry), t_centre - offsets[k])
@@ -143,38 +175,64 @@ def _handover_target(x, y, theta, goal, targets, offsets, handover, dubins, boun
             if alive[k] and key[k] < low:
                 best, low = k, key[k]
         if best < 0:
-            return -1
+            return -1, np.inf
         if not exact[best]:
-            key[best] = free_time(x, y, theta, targets[best, 0], targets[best, 1], targets[best, 2], dubins, W, d)
+            t = free_time(x, y, theta, targets[best, 0], targets[best, 1], targets[best, 2], dubins, W, d)
+            key[best] = t
             exact[best] = True
-            alive[best] = key[best] <= handover
+            alive[best] = t <= handover
+            for k in range(m):
+                if alive[k] and not exact[k]:
+                    key[k] = max(key[k], t - between[best, k] - 1e-9)  # the slack: the formulas' rounding
+                    alive[k] = key[k] <= handover
             continue
         _, ok = free_path_time(x, y, theta, targets[best, 0], targets[best, 1], targets[best, 2], dubins, handover + 1e-9,
                                bounds, edges, footprint, radius, W, d, reach)
         if ok:
-            return best
+            return best, key[best]
         alive[best] = False
+
+
+@njit(cache=True, inline="always")
+def _may_end_in_goal(x, y, theta, goal, dt, speed, turn):
+    """Whether a step of ``dt`` can end in the goal set: the centre moves at most ``speed``,
+    the heading at most ``turn``."""
+    dtheta = (theta - goal[2] + math.pi) % (2.0 * math.pi) - math.pi
+    return math.hypot(x - goal[0], y - goal[1]) <= goal[3] + speed * dt + 1e-9 and abs(dtheta) <= goal[4] + turn * dt + 1e-9
 
 
 @njit(cache=True)
 def expert_control(x, y, theta, previous_v, previous_w, has_previous, u, grid, controls, cost, tau, hysteresis, dt, goal, targets,
-                   offsets, handover, candidates, dubins, bounds, edges, footprint, radius, W, d, reach):
+                   offsets, between, handover, candidates, dubins, bounds, edges, footprint, radius, W, d, reach):
     """The expert's control ``(v, omega)`` at one pose (see the module's docstring).
 
     ``u``: the value function ``(theta, x, y)``; ``grid``: ``(x0, y0, dx, dy, dtheta)``;
     ``controls``, ``cost``: the control set and each control's running cost per unit time;
     ``tau``: the lookahead step; ``goal``: ``(x, y, theta, position_tol, heading_tol)``;
-    ``targets``: the goal set's sampled poses, and ``offsets`` the free-space time from the goal
-    pose to each; ``handover``: 0 turns the exact regime off;
+    ``targets``: the goal set's sampled poses, ``offsets`` the free-space time from the goal
+    pose to each and ``between[q, k]`` from target ``k`` to target ``q``; ``handover``: 0 turns
+    the exact regime off;
     ``candidates``: the fixed candidates near the goal; the rest is the collision rule's.
     """
+    clear0 = clearance(x, y, theta, bounds, edges, footprint, radius)
     if handover > 0.0:
-        k = _handover_target(x, y, theta, goal, targets, offsets, handover, dubins, bounds, edges, footprint, radius, W, d, reach)
+        k, t_k = _handover_target(x, y, theta, goal, targets, offsets, between, handover, dubins, bounds, edges, footprint, radius, W,
+                                  d, reach)
         if k >= 0:
             gx, gy, gt = targets[k, 0], targets[k, 1], targets[k, 2]
-            av, aw, fv, fw = _path_controls(x, y, theta, gx, gy, gt, dubins, W, d, dt)
+            av, aw, fv, fw, first_duration = _path_controls(x, y, theta, gx, gy, gt, dubins, W, d, dt)
+            vmax, wmax = np.abs(candidates[:, 0]).max(), np.abs(candidates[:, 1]).max()
+            if first_duration >= dt and not _may_end_in_goal(x, y, theta, goal, dt, math.hypot(vmax, d * W * wmax), W * wmax):
+                # The manoeuvre's first segment lasts the whole step and no step ends in the goal
+                # set: no step leaves less than t_k - dt (each is a path of duration dt), and
+                # this one does; it is taken where it and the manoeuvre after it are clear.
+                if _step_clear(x, y, theta, fv, fw, dt, clear0, bounds, edges, footprint, radius, W, d, reach):
+                    ex1, ey1, et1 = flow_pose(x, y, theta, fv, fw, dt, W, d)
+                    _, ok = free_path_time(ex1, ey1, et1, gx, gy, gt, dubins, np.inf, bounds, edges, footprint, radius, W, d, reach)
+                    if ok:
+                        return fv, fw
             # the finer candidates serve to end inside the goal set: only within two steps of it
-            n = candidates.shape[0] if free_time(x, y, theta, gx, gy, gt, dubins, W, d) <= 2.0 * dt else controls.shape[0]
+            n = candidates.shape[0] if t_k <= 2.0 * dt else controls.shape[0]
             cv = np.empty(n + 2)
             cw = np.empty(n + 2)
             cv[:n], cw[:n] = candidates[:n, 0], candidates[:n, 1]
@@ -184,7 +242,7 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, u, grid, c
             ey = np.empty(n + 2)
             et = np.empty(n + 2)
             for q in range(n + 2):
-                if first_contact(x, y, theta, cv[q], cw[q], dt, bounds, edges, footprint, radius, W, d, reach) < np.inf:
+                if not _step_clear(x, y, theta, cv[q], cw[q], dt, clear0, bounds, edges, footprint, radius, W, d, reach):
                     continue
                 ex[q], ey[q], et[q] = flow_pose(x, y, theta, cv[q], cw[q], dt, W, d)
                 if _in_goal(ex[q], ey[q], et[q], goal):
@@ -204,10 +262,11 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, u, grid, c
     clear = np.zeros(m, dtype=np.bool_)
     for c in range(m):
         v, w = controls[c, 0], controls[c, 1]
-        if first_contact(x, y, theta, v, w, dt, bounds, edges, footprint, radius, W, d, reach) < np.inf:
+        if not _step_clear(x, y, theta, v, w, dt, clear0, bounds, edges, footprint, radius, W, d, reach):
             continue
         clear[c] = True
-        q_best[c] = _lookahead(x, y, theta, v, w, cost[c], u, grid, tau, bounds, edges, footprint, radius, W, d)
+        speed = _body_speed(v, w, footprint, W, d)
+        q_best[c] = _lookahead(x, y, theta, v, w, cost[c], u, grid, tau, clear0, speed, bounds, edges, footprint, radius, W, d)
     if not clear.any():
         return 0.0, 0.0  # every step collides: stand still
     best = int(np.argmin(q_best))
@@ -245,14 +304,18 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, u, grid, c
 
 
 @njit(parallel=True, cache=True)
-def expert_controls(states, previous_v, previous_w, has_previous, u, grid, controls, cost, tau, hysteresis, dt, goal, targets,
-                    offsets, handover, candidates, dubins, bounds, edges, footprint, radius, W, d, reach):
-    """:func:`expert_control` for each row of ``states`` ``(n, 3)``, in parallel; ``(n, 2)``."""
+def expert_controls(states, goal_ids, previous_v, previous_w, has_previous, us, grid, controls, cost, tau, hysteresis, dt, goals,
+                    targets, offsets, between, handovers, candidates, dubins, bounds, edges, footprint, radius, W, d, reach):
+    """:func:`expert_control` for each row of ``states`` ``(n, 3)``, in parallel, in one call for
+    every goal: row ``i`` drives to goal ``g = goal_ids[i]``, whose value function is ``us[g]``
+    (a typed list) and whose ``goal``, ``targets``, ``offsets``, ``between`` and ``handover``
+    are ``goals[g]``, ``targets[g]``, ..., ``handovers[g]``; the rest the goals share. ``(n, 2)``."""
     n = states.shape[0]
     out = np.empty((n, 2))
     for i in prange(n):
-        v, w = expert_control(states[i, 0], states[i, 1], states[i, 2], previous_v[i], previous_w[i], has_previous[i], u, grid, controls,
-                              cost, tau, hysteresis, dt, goal, targets, offsets, handover, candidates, dubins, bounds, edges,
-                              footprint, radius, W, d, reach)
+        g = goal_ids[i]
+        v, w = expert_control(states[i, 0], states[i, 1], states[i, 2], previous_v[i], previous_w[i], has_previous[i], us[g], grid,
+                              controls, cost, tau, hysteresis, dt, goals[g], targets[g], offsets[g], between[g], handovers[g],
+                              candidates, dubins, bounds, edges, footprint, radius, W, d, reach)
         out[i, 0], out[i, 1] = v, w
     return out

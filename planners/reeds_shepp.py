@@ -72,9 +72,9 @@ def _tau_omega(u, v, xi, eta, phi):
 
 
 @njit(cache=True)
-def _LpSpLp(x, y, phi):
-    xi = x - math.sin(phi)
-    eta = y - 1.0 + math.cos(phi)
+def _LpSpLp(x, y, phi, sp, cp):
+    xi = x - sp
+    eta = y - 1.0 + cp
     u = math.hypot(xi, eta)
     t = math.atan2(eta, xi)
     if t >= -_ZERO:
@@ -85,9 +85,9 @@ def _LpSpLp(x, y, phi):
 
 
 @njit(cache=True)
-def _LpSpRp(x, y, phi):
-    xi = x + math.sin(phi)
-    eta = y - 1.0 - math.cos(phi)
+def _LpSpRp(x, y, phi, sp, cp):
+    xi = x + sp
+    eta = y - 1.0 - cp
     u1 = xi * xi + eta * eta
     t1 = math.atan2(eta, xi)
     if u1 >= 4.0:
@@ -100,9 +100,9 @@ def _LpSpRp(x, y, phi):
 
 
 @njit(cache=True)
-def _LpRmL(x, y, phi):
-    xi = x - math.sin(phi)
-    eta = y - 1.0 + math.cos(phi)
+def _LpRmL(x, y, phi, sp, cp):
+    xi = x - sp
+    eta = y - 1.0 + cp
     u1 = math.hypot(xi, eta)
     theta = math.atan2(eta, xi)
     if u1 <= 4.0:
@@ -114,9 +114,9 @@ def _LpRmL(x, y, phi):
 
 
 @njit(cache=True)
-def _LpRupLumRm(x, y, phi):
-    xi = x + math.sin(phi)
-    eta = y - 1.0 - math.cos(phi)
+def _LpRupLumRm(x, y, phi, sp, cp):
+    xi = x + sp
+    eta = y - 1.0 - cp
     rho = 0.25 * (2.0 + math.sqrt(xi * xi + eta * eta))
     if rho <= 1.0:
         u = math.acos(rho)
@@ -126,9 +126,9 @@ def _LpRupLumRm(x, y, phi):
 
 
 @njit(cache=True)
-def _LpRumLumRp(x, y, phi):
-    xi = x + math.sin(phi)
-    eta = y - 1.0 - math.cos(phi)
+def _LpRumLumRp(x, y, phi, sp, cp):
+    xi = x + sp
+    eta = y - 1.0 - cp
     rho = (20.0 - xi * xi - eta * eta) / 16.0
     if rho >= 0.0 and rho <= 1.0:
         u = -math.acos(rho)
@@ -139,9 +139,9 @@ def _LpRumLumRp(x, y, phi):
 
 
 @njit(cache=True)
-def _LpRmSmLm(x, y, phi):
-    xi = x - math.sin(phi)
-    eta = y - 1.0 + math.cos(phi)
+def _LpRmSmLm(x, y, phi, sp, cp):
+    xi = x - sp
+    eta = y - 1.0 + cp
     rho = math.hypot(xi, eta)
     theta = math.atan2(eta, xi)
     if rho >= 2.0:
@@ -154,9 +154,9 @@ def _LpRmSmLm(x, y, phi):
 
 
 @njit(cache=True)
-def _LpRmSmRm(x, y, phi):
-    xi = x + math.sin(phi)
-    eta = y - 1.0 - math.cos(phi)
+def _LpRmSmRm(x, y, phi, sp, cp):
+    xi = x + sp
+    eta = y - 1.0 - cp
     rho = math.hypot(-eta, xi)
     theta = math.atan2(xi, -eta)
     if rho >= 2.0:
@@ -168,9 +168,9 @@ def _LpRmSmRm(x, y, phi):
 
 
 @njit(cache=True)
-def _LpRmSLmRp(x, y, phi):
-    xi = x + math.sin(phi)
-    eta = y - 1.0 - math.cos(phi)
+def _LpRmSLmRp(x, y, phi, sp, cp):
+    xi = x + sp
+    eta = y - 1.0 - cp
     rho = math.hypot(xi, eta)
     if rho >= 2.0:
         u = 4.0 - math.sqrt(rho * rho - 4.0)
@@ -182,54 +182,56 @@ def _LpRmSLmRp(x, y, phi):
 
 
 @njit(cache=True)
-def _rs_family(fam, x, y, phi):
-    """Formula ``fam`` at ``(x, y, phi)``: ``(ok, word, s0, s1, s2, s3, s4)``."""
+def _rs_family(fam, x, y, phi, sp, cp):
+    """Formula ``fam`` at ``(x, y, phi)`` (``sp, cp``: the sine and cosine of ``phi``, shared by
+    every formula of a search): ``(ok, word, s0, s1, s2, s3, s4)``."""
     if fam == 0:
-        ok, t, u, v = _LpSpLp(x, y, phi)
+        ok, t, u, v = _LpSpLp(x, y, phi, sp, cp)
         return ok, 14, t, u, v, 0.0, 0.0
     if fam == 1:
-        ok, t, u, v = _LpSpRp(x, y, phi)
+        ok, t, u, v = _LpSpRp(x, y, phi, sp, cp)
         return ok, 12, t, u, v, 0.0, 0.0
     if fam == 2:
-        ok, t, u, v = _LpRmL(x, y, phi)
+        ok, t, u, v = _LpRmL(x, y, phi, sp, cp)
         return ok, 0, t, u, v, 0.0, 0.0
     if fam == 3:
-        ok, t, u, v = _LpRupLumRm(x, y, phi)
+        ok, t, u, v = _LpRupLumRm(x, y, phi, sp, cp)
         return ok, 2, t, u, -u, v, 0.0
     if fam == 4:
-        ok, t, u, v = _LpRumLumRp(x, y, phi)
+        ok, t, u, v = _LpRumLumRp(x, y, phi, sp, cp)
         return ok, 2, t, u, u, v, 0.0
     if fam == 5:
-        ok, t, u, v = _LpRmSmLm(x, y, phi)
+        ok, t, u, v = _LpRmSmLm(x, y, phi, sp, cp)
         return ok, 4, t, -HALF_PI, u, v, 0.0
     if fam == 6:
-        ok, t, u, v = _LpRmSmRm(x, y, phi)
+        ok, t, u, v = _LpRmSmRm(x, y, phi, sp, cp)
         return ok, 8, t, -HALF_PI, u, v, 0.0
     if fam == 7:
-        ok, t, u, v = _LpRmSLmRp(x, y, phi)
+        ok, t, u, v = _LpRmSLmRp(x, y, phi, sp, cp)
         return ok, 16, t, -HALF_PI, u, -HALF_PI, v
     # Families 8-10 are the "backwards" forms of 2, 5 and 6, read in reverse order.
     if fam == 8:
-        ok, t, u, v = _LpRmL(x, y, phi)
+        ok, t, u, v = _LpRmL(x, y, phi, sp, cp)
         return ok, 0, v, u, t, 0.0, 0.0
     if fam == 9:
-        ok, t, u, v = _LpRmSmLm(x, y, phi)
+        ok, t, u, v = _LpRmSmLm(x, y, phi, sp, cp)
         return ok, 6, v, u, -HALF_PI, t, 0.0
-    ok, t, u, v = _LpRmSmRm(x, y, phi)
+    ok, t, u, v = _LpRmSmRm(x, y, phi, sp, cp)
     return ok, 10, v, u, -HALF_PI, t, 0.0
 
 
-@njit(cache=True)
-def reeds_shepp_search(x, y, phi):
-    """Shortest unit-radius Reeds-Shepp path from the origin heading 0 to ``(x, y, phi)``:
-    ``(length, index, word, s0, s1, s2, s3, s4)`` with the index of the winning candidate (see
-    :func:`reeds_shepp_candidate`) and the five signed segment lengths."""
+@njit(cache=True, inline="always")
+def _search(x, y, phi):
+    """:func:`reeds_shepp_search` and the second least length over the other candidates (the
+    least length again where two tie)."""
     best = np.inf
+    runner_up = np.inf
     index = -1
     word = -1
     b0 = b1 = b2 = b3 = b4 = 0.0
-    xb = x * math.cos(phi) + y * math.sin(phi)
-    yb = x * math.sin(phi) - y * math.cos(phi)
+    sp, cp = math.sin(phi), math.cos(phi)
+    xb = x * cp + y * sp
+    yb = x * sp - y * cp
     for fam in range(11):
         bx = xb if fam >= 8 else x
         by = yb if fam >= 8 else y
@@ -238,16 +240,37 @@ def reeds_shepp_search(x, y, phi):
         for sym in range(4):
             sx = -1.0 if sym == 1 or sym == 3 else 1.0
             sy = -1.0 if sym >= 2 else 1.0
-            ok, w, s0, s1, s2, s3, s4 = _rs_family(fam, sx * bx, sy * by, sx * sy * phi)
+            # sin is odd and cos even: the symmetries' sines and cosines are exact
+            ok, w, s0, s1, s2, s3, s4 = _rs_family(fam, sx * bx, sy * by, sx * sy * phi, sx * sy * sp, cp)
             if not ok:
                 continue
             L = abs(s0) + abs(s1) + abs(s2) + abs(s3) + abs(s4)
             if L < best:
+                runner_up = best
                 best = L
                 index = 4 * fam + sym
                 word = w + (1 if sy < 0 else 0)
                 b0, b1, b2, b3, b4 = sx * s0, sx * s1, sx * s2, sx * s3, sx * s4
+            elif L < runner_up:
+                runner_up = L
+    return best, index, word, b0, b1, b2, b3, b4, runner_up
+
+
+@njit(cache=True)
+def reeds_shepp_search(x, y, phi):
+    """Shortest unit-radius Reeds-Shepp path from the origin heading 0 to ``(x, y, phi)``:
+    ``(length, index, word, s0, s1, s2, s3, s4)`` with the index of the winning candidate (see
+    :func:`reeds_shepp_candidate`) and the five signed segment lengths."""
+    best, index, word, b0, b1, b2, b3, b4, _ = _search(x, y, phi)
     return best, index, word, b0, b1, b2, b3, b4
+
+
+@njit(cache=True)
+def reeds_shepp_runner_up(x, y, phi):
+    """:func:`reeds_shepp_best` and the least length over the other candidates: where it is
+    more than the best, no other path ties with the shortest."""
+    best, _, word, b0, b1, b2, b3, b4, runner_up = _search(x, y, phi)
+    return best, word, b0, b1, b2, b3, b4, runner_up
 
 
 @njit(cache=True)
@@ -268,14 +291,15 @@ def reeds_shepp_candidate(x, y, phi, index):
     images, for one): a caller that needs every shortest path goes through them all."""
     fam = index // 4
     sym = index % 4
+    sp, cp = math.sin(phi), math.cos(phi)
     if fam >= 8:
-        bx = x * math.cos(phi) + y * math.sin(phi)
-        by = x * math.sin(phi) - y * math.cos(phi)
+        bx = x * cp + y * sp
+        by = x * sp - y * cp
     else:
         bx, by = x, y
     sx = -1.0 if sym == 1 or sym == 3 else 1.0
     sy = -1.0 if sym >= 2 else 1.0
-    ok, w, s0, s1, s2, s3, s4 = _rs_family(fam, sx * bx, sy * by, sx * sy * phi)
+    ok, w, s0, s1, s2, s3, s4 = _rs_family(fam, sx * bx, sy * by, sx * sy * phi, sx * sy * sp, cp)
     L = abs(s0) + abs(s1) + abs(s2) + abs(s3) + abs(s4)
     return ok, L, w + (1 if sy < 0 else 0), sx * s0, sx * s1, sx * s2, sx * s3, sx * s4
 
@@ -410,6 +434,16 @@ def relative_pose(x, y, theta, gx, gy, gtheta, W, d):
     ex = gx - d * math.cos(gtheta) - (x - d * c)
     ey = gy - d * math.sin(gtheta) - (y - d * s)
     return (c * ex + s * ey) * W, (-s * ex + c * ey) * W, gtheta - theta
+
+
+@njit(cache=True, inline="always")
+def free_time_bound(x, y, c, s, theta, gx, gy, gt, W, d):
+    """A lower bound on the free-space time (Reeds-Shepp or Dubins) from ``(x, y, theta)``
+    (``c, s`` its cosine and sine) to ``(gx, gy, gt)``: the rear axle moves at unit speed at
+    most, the heading at ``W``."""
+    rear = math.hypot(gx - d * math.cos(gt) - x + d * c, gy - d * math.sin(gt) - y + d * s)
+    turn = abs((gt - theta + math.pi) % (2.0 * math.pi) - math.pi) / W
+    return max(rear, turn)
 
 
 @njit(cache=True)

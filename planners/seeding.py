@@ -13,14 +13,18 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .geometry import first_contact, flow_pose
-from .reeds_shepp import DUBINS_WORDS, N_CANDIDATES, RS_WORDS, dubins_path, reeds_shepp_best, reeds_shepp_candidate, relative_pose
+from .geometry import CONTACT, clearance, first_contact, flow_pose
+from .reeds_shepp import DUBINS_WORDS, N_CANDIDATES, RS_WORDS, dubins_path, reeds_shepp_candidate, reeds_shepp_runner_up, relative_pose
 
 # For a goal set: nodes whose free-space time to one of the set's sampled poses is at most this
 # are seeded from the quickest clear path to any of them (an upper bound within the sampling).
 SET_HORIZON = 0.2
 SET_RING = 8  # sampled positions on the edge of the set, each at the least, middle and greatest heading
 SET_SHRINK = 0.999  # the samples lie just inside the set
+# Poses sampled on a path before its exact check: one that collides proves the path blocked, at
+# the cost of a clearance each, where the exact check of a blocked path near obstacles advances
+# in many short steps before it meets the obstacle (most paths seeding tries in a parking slot).
+PROBES = 7
 
 @njit(cache=True)
 def _segment_clear(x, y, theta, letter, length, bounds, edges, footprint, radius, W, d, reach):
@@ -38,9 +42,44 @@ def _segment_clear(x, y, theta, letter, length, bounds, edges, footprint, radius
 
 
 @njit(cache=True)
+def _word_probe(x, y, theta, word, s0, s1, s2, s3, s4, bounds, edges, footprint, radius, W, d):
+    """``False`` where a pose sampled on the Reeds-Shepp path collides (the path is blocked);
+    ``True`` says nothing. The samples halve the path, then its halves, and so on (at 1/2, 1/4,
+    3/4, 1/8, ...), so that an obstacle across it is met early."""
+    segs = (s0, s1, s2, s3, s4)
+    total = (abs(s0) + abs(s1) + abs(s2) + abs(s3) + abs(s4)) / W
+    for p in range(1, PROBES + 1):
+        # p-th fraction of the van der Corput sequence in base 2
+        f, scale, q = 0.0, 0.5, p
+        while q > 0:
+            if q & 1:
+                f += scale
+            scale *= 0.5
+            q >>= 1
+        left = f * total
+        px, py, pt = x, y, theta
+        for n in range(5):
+            letter, length = RS_WORDS[word, n], segs[n]
+            if letter == 0 or abs(length) < 1e-12:
+                continue
+            v = 1.0 if length > 0 else -1.0
+            w = v * (1.0 if letter == 1 else (-1.0 if letter == 3 else 0.0))
+            h = min(left, abs(length) / W)
+            px, py, pt = flow_pose(px, py, pt, v, w, h, W, d)
+            left -= h
+            if left <= 0.0:
+                break
+        if clearance(px, py, pt, bounds, edges, footprint, radius) <= CONTACT:
+            return False
+    return True
+
+
+@njit(cache=True)
 def _word_clear(x, y, theta, word, s0, s1, s2, s3, s4, bounds, edges, footprint, radius, W, d, reach):
     """Whether the Reeds-Shepp path ``word`` with segment lengths ``s0..s4`` from the pose is
-    collision-free."""
+    collision-free (sampled first, see :func:`_word_probe`, then checked exactly)."""
+    if edges.shape[0] > 0 and not _word_probe(x, y, theta, word, s0, s1, s2, s3, s4, bounds, edges, footprint, radius, W, d):
+        return False
     ok, x, y, theta = _segment_clear(x, y, theta, RS_WORDS[word, 0], s0, bounds, edges, footprint, radius, W, d, reach)
     if ok:
         ok, x, y, theta = _segment_clear(x, y, theta, RS_WORDS[word, 1], s1, bounds, edges, footprint, radius, W, d, reach)
@@ -67,12 +106,14 @@ def free_path_time(x, y, theta, gx, gy, gtheta, dubins, horizon, bounds, edges, 
         letters = DUBINS_WORDS[word]
         l0, l1, l2, l3, l4 = letters[0], letters[1], letters[2], 0, 0
     else:
-        L, word, s0, s1, s2, s3, s4 = reeds_shepp_best(px, py, phi)
+        L, word, s0, s1, s2, s3, s4, runner_up = reeds_shepp_runner_up(px, py, phi)
         time = L / W
         if not time <= horizon:
             return time, False
         if _word_clear(x, y, theta, word, s0, s1, s2, s3, s4, bounds, edges, footprint, radius, W, d, reach):
             return time, True
+        if runner_up > L + 1e-9:
+            return time, False  # no other path as short
         # another shortest path (a mirror image, say) may be clear where this one is not
         for index in range(N_CANDIDATES):
             ok, Lc, wc, c0, c1, c2, c3, c4 = reeds_shepp_candidate(px, py, phi, index)
@@ -101,19 +142,41 @@ def seed_clear_paths(u, fixed, xg, yg, theta, targets, horizon, exact, dubins, b
     time to a pose of ``targets`` (``(n, 3)``) that is at most ``horizon`` and whose path is
     collision-free. ``u`` becomes the least of itself and that time, and ``fixed`` becomes
     ``exact`` (the time is the true value for a point goal, an upper bound for a target set).
-    Returns the number of such nodes."""
+    Returns the number of such nodes.
+
+    A target is tried only where a lower bound on its time (the rear axles' distance at unit
+    speed, the heading change at the turning rate) is within the horizon, and a node only where
+    the rear axles' distance to the first target, less the farthest target's from it, is: most
+    nodes of a map lie far beyond the horizon, and this costs them a few operations."""
     nt, nx, ny = u.shape
+    m = targets.shape[0]
+    rear = np.empty((m, 2))
+    for q in range(m):
+        rear[q, 0] = targets[q, 0] - d * math.cos(targets[q, 2])
+        rear[q, 1] = targets[q, 1] - d * math.sin(targets[q, 2])
+    spread = 0.0
+    for q in range(m):
+        spread = max(spread, math.hypot(rear[q, 0] - rear[0, 0], rear[q, 1] - rear[0, 1]))
+    slack = 1e-9  # the bounds' rounding: never skip a target the exact test would take
     counts = np.zeros(nt * nx, np.int64)
     for kk in prange(nt * nx):
         k = kk // nx
         i = kk % nx
+        c, s = math.cos(theta[k]), math.sin(theta[k])
         for j in range(ny):
             if fixed[k, i, j]:
                 continue
+            rx, ry = xg[i] - d * c, yg[j] - d * s
+            if math.hypot(rear[0, 0] - rx, rear[0, 1] - ry) - spread > horizon + slack:
+                continue
             best = np.inf
-            for q in range(targets.shape[0]):
+            for q in range(m):
+                limit = min(horizon, best)
+                turn = abs((targets[q, 2] - theta[k] + math.pi) % (2.0 * math.pi) - math.pi) / W
+                if math.hypot(rear[q, 0] - rx, rear[q, 1] - ry) > limit + slack or turn > limit + slack:
+                    continue
                 t, clear = free_path_time(xg[i], yg[j], theta[k], targets[q, 0], targets[q, 1], targets[q, 2], dubins,
-                                          min(horizon, best), bounds, edges, footprint, radius, W, d, reach)
+                                          limit, bounds, edges, footprint, radius, W, d, reach)
                 if clear and t < best:
                     best = t
             if best < np.inf:

@@ -30,7 +30,7 @@ from numba import njit, prange
 
 from .grid import Grid
 from .interpolation import BIG, REACHABLE
-from .reeds_shepp import N_CANDIDATES, reeds_shepp_candidate, reeds_shepp_search, relative_pose
+from .reeds_shepp import N_CANDIDATES, free_time_bound, reeds_shepp_candidate, reeds_shepp_search, relative_pose
 from .seeding import SET_RING, SET_SHRINK
 
 MIN_ADMISSIBLE_WEIGHT = 0.5  # feet next to walls, see _interpolate_admissible
@@ -230,15 +230,6 @@ def target_distances(targets: np.ndarray, W: float, d: float) -> np.ndarray:
     return np.maximum(out, out.T)
 
 
-@njit(cache=True, inline="always")
-def _lower_bound(x, y, c, s, theta, gx, gy, gt, W, d):
-    """A lower bound on the free-space time from ``(x, y, theta)`` (``c, s`` its cosine and sine)
-    to ``(gx, gy, gt)``: the rear axle moves at unit speed at most, the heading at ``W``."""
-    rear = math.hypot(gx - d * math.cos(gt) - x + d * c, gy - d * math.sin(gt) - y + d * s)
-    turn = abs((gt - theta + math.pi) % (2.0 * math.pi) - math.pi) / W
-    return max(rear, turn)
-
-
 @njit(cache=True)
 def _time_to_targets(x, y, theta, targets, between, W, d):
     """The least free-space (Reeds-Shepp) time from ``(x, y, theta)`` to the poses of
@@ -257,7 +248,7 @@ def _time_to_targets(x, y, theta, targets, between, W, d):
     done = np.zeros(m, np.bool_)
     c, s = math.cos(theta), math.sin(theta)
     for q in range(m):
-        low[q] = _lower_bound(x, y, c, s, theta, targets[q, 0], targets[q, 1], targets[q, 2], W, d) - TRIANGLE_SLACK
+        low[q] = free_time_bound(x, y, c, s, theta, targets[q, 0], targets[q, 1], targets[q, 2], W, d) - TRIANGLE_SLACK
     best = np.inf
     target = -1
     which = -1
@@ -300,7 +291,7 @@ def free_times(shape, xg, yg, theta, targets, between, W, d, reach):
         for j in range(ny):
             near = False
             for q in range(targets.shape[0]):
-                if _lower_bound(xg[i], yg[j], c, s, theta[k], targets[q, 0], targets[q, 1], targets[q, 2], W, d) <= reach:
+                if free_time_bound(xg[i], yg[j], c, s, theta[k], targets[q, 0], targets[q, 1], targets[q, 2], W, d) <= reach:
                     near = True
                     break
             if near:
