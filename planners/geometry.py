@@ -7,7 +7,11 @@ footprint vertex moves on a line or on a circle about the turning centre, so the
 with a wall is found in closed form. Against obstacles, every point of the body moves at most
 ``speed`` (the turning rate times its farthest distance from the turning centre, or ``|v|``
 on a straight line), so a pose with clearance ``c`` stays clear for ``c / speed``: stepping by
-that much at a time (conservative advancement) never steps over an obstacle, however thin.
+that much at a time (conservative advancement) never steps over an obstacle, however thin, and
+settles most motions in a step or two. A motion still near an obstacle after a few steps is
+finished in closed form, against the obstacle edges it can reach: a footprint vertex on its line
+or circle against each edge inflated by ``CONTACT``, each edge's ends against the footprint's
+edges.
 
 Plain numba functions over packed arrays (see :class:`Geometry`), shared by the solver's mask
 and exact seeding, the environment's steps and the expert's checks.
@@ -22,13 +26,12 @@ import numpy as np
 import shapely
 from numba import njit, prange
 
-# Closer than this counts as contact: conservative advancement cannot reach zero clearance, and
-# a motion that grazes an obstacle within a micrometre is treated as touching it.
+# Closer than this counts as contact: a motion that grazes an obstacle within a micrometre is
+# treated as touching it (and conservative advancement cannot reach zero clearance).
 CONTACT = 1e-6
 TWO_PI = 2.0 * math.pi
-# A motion needing more advancement steps than this is reported as colliding (conservative):
-# only a motion that stays within a few micrometres of an obstacle for a long way gets here.
-MAX_ADVANCES = 200_000
+# Conservative advancement steps before the closed form takes over (see first_contact).
+ADVANCES = 4
 
 
 @dataclass(frozen=True)
@@ -286,11 +289,10 @@ def first_contact(x, y, theta, v, w, duration, bounds, edges, footprint, radius,
     """The first time in ``[0, duration]`` at which the motion under ``(v, w)`` from the pose
     comes within ``CONTACT`` of a wall or obstacle, or ``inf`` if it never does.
 
-    Walls in closed form (:func:`wall_contact`); obstacles by conservative advancement: between
-    the poses it visits the clearance provably stays above ``CONTACT / 2``, so no contact is
-    missed, and the time returned is one at which the clearance is at most ``CONTACT``. Only a
-    motion that stays within a few micrometres of an obstacle for ``MAX_ADVANCES`` steps is
-    reported as touching without having come within ``CONTACT``.
+    Walls in closed form (:func:`wall_contact`). Obstacles by conservative advancement for a
+    few steps (between the poses it visits the clearance provably stays above ``CONTACT / 2``),
+    then in closed form (:func:`_edges_contact`); the time returned is one at which the
+    clearance is at most ``CONTACT``.
     """
     t_wall = wall_contact(x, y, theta, v, w, duration, bounds, footprint, W, d)
     if edges.shape[0] == 0:
@@ -329,10 +331,12 @@ def first_contact(x, y, theta, v, w, duration, bounds, edges, footprint, radius,
         return 0.0
     if speed == 0.0 or n_near == 0:
         return t_wall
+    # Conservative advancement while it settles the motion in a few steps (far from obstacles,
+    # the usual case), then the closed form from where it got to (a motion that grazes an
+    # obstacle would otherwise take steps ever shorter as it nears it).
     t = 0.0
-    for _ in range(MAX_ADVANCES):
-        # the clearance stays above CONTACT / 2 for this long (no point moves faster than
-        # ``speed``); aiming below CONTACT, the steps reach it in finitely many
+    for _ in range(ADVANCES):
+        # the clearance stays above CONTACT / 2 for this long (no point moves faster than speed)
         t += (clear - 0.5 * CONTACT) / speed
         if t >= end:
             return t_wall
@@ -340,7 +344,9 @@ def first_contact(x, y, theta, v, w, duration, bounds, edges, footprint, radius,
         clear = _edges_distance(px, py, math.cos(pt), math.sin(pt), edges, near, n_near, footprint)
         if clear <= CONTACT:
             return t
-    return t
+    px, py, pt = flow_pose(x, y, theta, v, w, t, W, d)
+    hit = _edges_contact(px, py, pt, v, rate, end - t, edges, near, n_near, footprint, d)
+    return t + hit if hit < np.inf else t_wall
 
 
 @njit(cache=True)
@@ -358,6 +364,142 @@ def _edges_distance(x, y, c, s, edges, near, n_near, footprint):
             e = near[n]
             best = min(best, _segment_segment(ax, ay, bx, by, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]))
     return best
+
+
+@njit(cache=True)
+def _edges_contact(x, y, theta, v, rate, end, edges, near, n_near, footprint, d):
+    """The first time in ``[0, end]`` at which the footprint, clear of the edges ``near[:n_near]``
+    at ``(x, y, theta)`` and moving at speed ``v`` and turning rate ``rate``, comes within
+    ``CONTACT`` of them, or ``inf``. From a clear pose the distance first falls to ``CONTACT``
+    where a footprint vertex meets an edge inflated by ``CONTACT`` (its two offset lines, or the
+    discs about its ends) or an edge's end meets a footprint edge's offset lines: each in
+    closed form, the vertex moving on a line or on a circle about the turning centre."""
+    c, s = math.cos(theta), math.sin(theta)
+    m = footprint.shape[0]
+    best = np.inf
+    if abs(rate) <= 1e-12:
+        ux, uy = v * c, v * s
+        for q in range(m):
+            px = x + c * footprint[q, 0] - s * footprint[q, 1]
+            py = y + s * footprint[q, 0] + c * footprint[q, 1]
+            qx = x + c * footprint[q - 1, 0] - s * footprint[q - 1, 1]
+            qy = y + s * footprint[q - 1, 0] + c * footprint[q - 1, 1]
+            for n in range(n_near):
+                e = near[n]
+                ax, ay, bx, by = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
+                best = min(best, _line_entry(px, py, ux, uy, ax, ay, bx, by, end))
+                best = min(best, _disc_entry(px, py, ux, uy, ax, ay, end))
+                # the edge's ends against the footprint edge, in the body's frame
+                best = min(best, _line_entry(ax, ay, -ux, -uy, qx, qy, px, py, end))
+                best = min(best, _line_entry(bx, by, -ux, -uy, qx, qy, px, py, end))
+        return best if best <= end else np.inf
+    cx = x - d * c - v / rate * s
+    cy = y - d * s + v / rate * c
+    sigma = 1.0 if rate > 0 else -1.0
+    limit = abs(rate) * end  # the angle turned
+    for q in range(m):
+        px = x + c * footprint[q, 0] - s * footprint[q, 1]
+        py = y + s * footprint[q, 0] + c * footprint[q, 1]
+        qx = x + c * footprint[q - 1, 0] - s * footprint[q - 1, 1]
+        qy = y + s * footprint[q - 1, 0] + c * footprint[q - 1, 1]
+        for n in range(n_near):
+            e = near[n]
+            ax, ay, bx, by = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
+            best = min(best, _arc_line_entry(px, py, cx, cy, sigma, ax, ay, bx, by, limit))
+            best = min(best, _arc_disc_entry(px, py, cx, cy, sigma, ax, ay, limit))
+            best = min(best, _arc_line_entry(ax, ay, cx, cy, -sigma, qx, qy, px, py, limit))
+            best = min(best, _arc_line_entry(bx, by, cx, cy, -sigma, qx, qy, px, py, limit))
+    return best / abs(rate) if best <= limit else np.inf
+
+
+@njit(cache=True, inline="always")
+def _on_segment(px, py, ax, ay, bx, by):
+    """Whether the foot of ``p`` on the line ``ab`` lies within the segment."""
+    ex, ey = bx - ax, by - ay
+    along = (px - ax) * ex + (py - ay) * ey
+    return 0.0 <= along <= ex * ex + ey * ey
+
+
+@njit(cache=True)
+def _line_entry(px, py, ux, uy, ax, ay, bx, by, end):
+    """The first ``t`` in ``[0, end]`` at which ``p + t u`` crosses a line offset by ``CONTACT``
+    from the segment ``ab`` at a point beside the segment, or ``inf``."""
+    ex, ey = bx - ax, by - ay
+    length = math.hypot(ex, ey)
+    if length == 0.0:
+        return np.inf
+    nx, ny = -ey / length, ex / length
+    rate = nx * ux + ny * uy
+    if rate == 0.0:
+        return np.inf
+    offset = nx * (px - ax) + ny * (py - ay)
+    best = np.inf
+    for side in (CONTACT, -CONTACT):
+        t = (side - offset) / rate
+        if 0.0 <= t <= end and t < best and _on_segment(px + t * ux, py + t * uy, ax, ay, bx, by):
+            best = t
+    return best
+
+
+@njit(cache=True)
+def _disc_entry(px, py, ux, uy, ax, ay, end):
+    """The first ``t`` in ``[0, end]`` at which ``p + t u`` comes within ``CONTACT`` of ``a``,
+    or ``inf`` (``p`` starts farther)."""
+    fx, fy = px - ax, py - ay
+    a2 = ux * ux + uy * uy
+    b = fx * ux + fy * uy
+    c0 = fx * fx + fy * fy - CONTACT * CONTACT
+    disc = b * b - a2 * c0
+    if a2 == 0.0 or disc < 0.0:
+        return np.inf
+    t = (-b - math.sqrt(disc)) / a2
+    return t if 0.0 <= t <= end else np.inf
+
+
+@njit(cache=True)
+def _arc_line_entry(px, py, cx, cy, sigma, ax, ay, bx, by, limit):
+    """The first angle in ``[0, limit]`` at which ``p``, turning about ``c`` (anticlockwise
+    for ``sigma = 1``), crosses a line offset by ``CONTACT`` from the segment ``ab`` at a point
+    beside the segment, or ``inf``."""
+    ex, ey = bx - ax, by - ay
+    length = math.hypot(ex, ey)
+    rho = math.hypot(px - cx, py - cy)
+    if length == 0.0 or rho == 0.0:
+        return np.inf
+    nx, ny = -ey / length, ex / length
+    start = math.atan2(py - cy, px - cx)
+    g0 = start - math.atan2(ny, nx)
+    best = np.inf
+    for side in (CONTACT, -CONTACT):
+        # n . p(s) = n . c + rho cos(g0 + sigma s) = n . a + side
+        a = (nx * (ax - cx) + ny * (ay - cy) + side) / rho
+        if a < -1.0 or a > 1.0:
+            continue
+        root = math.acos(a)
+        for target in (root, -root):
+            turn = (sigma * (target - g0)) % TWO_PI
+            while turn <= limit and turn < best:
+                g = start + sigma * turn
+                if _on_segment(cx + rho * math.cos(g), cy + rho * math.sin(g), ax, ay, bx, by):
+                    best = turn
+                    break
+                turn += TWO_PI
+    return best
+
+
+@njit(cache=True)
+def _arc_disc_entry(px, py, cx, cy, sigma, ax, ay, limit):
+    """The first angle in ``[0, limit]`` at which ``p``, turning about ``c``, comes within
+    ``CONTACT`` of ``a``, or ``inf`` (``p`` starts farther)."""
+    rho = math.hypot(px - cx, py - cy)
+    dist = math.hypot(ax - cx, ay - cy)
+    if rho == 0.0 or dist == 0.0:
+        return np.inf
+    # |p(s) - a|^2 = rho^2 + dist^2 - 2 rho dist cos(g0 + sigma s - psi) <= CONTACT^2
+    a = (rho * rho + dist * dist - CONTACT * CONTACT) / (2.0 * rho * dist)
+    g0 = math.atan2(py - cy, px - cx) - math.atan2(ay - cy, ax - cx)
+    turn = _first_cos_below(g0 + math.pi, sigma, -a)
+    return turn if turn <= limit else np.inf
 
 
 @njit(parallel=True, cache=True)

@@ -509,3 +509,113 @@ def test_free_times_to_a_goal_set_equal_the_search_over_every_target(car):
                 if length / car.W < best[0]:
                     best = (length / car.W, q, index)
             assert (u0[k, i, j], target[k, i, j], which[k, i, j]) == best
+
+
+def _shapely_contact_time(problem, state, control, duration, contact):
+    """The first time the footprint comes within ``contact`` of the obstacles, by shapely:
+    dense samples bracket it, bisection pins it (``inf`` if the samples never come that close)."""
+    car, obstacles = problem.car, problem.workspace.obstacle_union
+    ts = np.linspace(0.0, duration, 4001)
+    poses = car.flow(np.asarray(state, float), np.asarray(control, float), ts)
+    gap = shapely.distance(car.polygons_at(*poses.T), obstacles) - contact
+    if not (gap <= 0).any():
+        return np.inf
+    k = int(np.argmax(gap <= 0))
+    lo, hi = ts[max(k - 1, 0)], ts[k]
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        pose = car.flow(np.asarray(state, float), np.asarray(control, float), mid)
+        if shapely.distance(car.polygons_at(*pose), obstacles) - contact <= 0:
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+@pytest.mark.parametrize("control", [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0), (1.0, 1.0), (-0.5, -1.0)])
+def test_grazing_motions_touch_where_shapely_says_they_come_within_contact(control):
+    """Motions that start a hair from an obstacle and run along it (where stepping by the
+    clearance would take thousands of steps) against shapely's distance, bisected: contact
+    between the first time within CONTACT and the first within CONTACT / 2, to a nanosecond,
+    or none."""
+    from planners.geometry import CONTACT
+
+    car = Car()
+    box = ((-0.6, 0.2), (0.6, 0.2), (0.6, 0.4), (-0.6, 0.4))
+    problem = Problem(car, Workspace(obstacles=(box,)), Goal(-0.5, -0.5, 0.0))
+    rng = np.random.default_rng(5)
+    hits = 0
+    for _ in range(16):
+        theta = rng.uniform(-0.02, 0.02) + (np.pi if rng.uniform() < 0.5 else 0.0)
+        gap = 10 ** rng.uniform(-5, -3)
+        top = car.footprint_at(0.0, 0.0, theta)[:, 1].max()
+        state = np.array([rng.uniform(-0.2, 0.2), 0.2 - gap - top, theta])
+        assert problem.admissible(*state)
+        ours = float(problem.first_contact(state, control, 0.3))
+        truth = _shapely_contact_time(problem, state, control, 0.3, CONTACT)
+        if np.isfinite(truth):
+            hits += 1
+            # within CONTACT there, and never within CONTACT / 2 before (the closed form gives
+            # the first time within CONTACT itself, stepping by the clearance a time after it)
+            half = _shapely_contact_time(problem, state, control, 0.3, CONTACT / 2)
+            assert truth - 1e-9 <= ours <= half + 1e-9, (state, ours, truth, half)
+        elif np.isfinite(ours):
+            # between shapely's samples: then it is a real contact
+            pose = car.flow(state, np.asarray(control, float), ours)
+            assert shapely.distance(car.polygons_at(*pose), problem.workspace.obstacle_union) <= CONTACT * (1 + 1e-6)
+    assert hits >= 3
+
+
+def test_seeding_skips_only_the_targets_and_nodes_the_exact_test_would_reject():
+    """seed_clear_paths bounds out targets and nodes beyond the horizon before the exact test;
+    against the plain search (every node, every target) on the parallel-parking slot's goal set:
+    the same values and the same fixed nodes."""
+    from numba import njit
+
+    from hjenv.maps import load_map
+    from planners.seeding import SET_HORIZON, SET_RING, SET_SHRINK, free_path_time, seed_clear_paths
+
+    @njit
+    def plain(u, fixed, xg, yg, theta, targets, horizon, exact, dubins, bounds, edges, footprint, radius, W, d, reach):
+        for k in range(u.shape[0]):
+            for i in range(u.shape[1]):
+                for j in range(u.shape[2]):
+                    if fixed[k, i, j]:
+                        continue
+                    best = np.inf
+                    for q in range(targets.shape[0]):
+                        t, clear = free_path_time(xg[i], yg[j], theta[k], targets[q, 0], targets[q, 1], targets[q, 2], dubins,
+                                                  min(horizon, best), bounds, edges, footprint, radius, W, d, reach)
+                        if clear and t < best:
+                            best = t
+                    if best < np.inf:
+                        u[k, i, j] = min(u[k, i, j], best)
+                        fixed[k, i, j] = exact
+
+    sc = load_map("parallel_parking")
+    goal = Goal(*sc.goals[0], position_tol=0.02, heading_tol=0.1)
+    problem = Problem(Car(), sc.workspace(), goal)
+    grid = sc.grid((61, 61, 48))
+    mask = problem.admissible_mask(grid).transpose(2, 0, 1)
+    args = problem.geometry.motion_args
+    for targets, horizon in ((goal.samples(n_ring=SET_RING, shrink=SET_SHRINK), SET_HORIZON), (goal.pose[None, :], 0.5)):
+        results = []
+        for search in (seed_clear_paths, plain):
+            u, fixed = np.where(mask, 1e6, np.inf), ~mask
+            search(u, fixed, grid.x, grid.y, grid.theta, np.ascontiguousarray(targets), horizon, True, False, *args)
+            results.append((u, fixed))
+        (u, fixed), (u_plain, fixed_plain) = results
+        assert (fixed & mask).sum() > 20
+        np.testing.assert_array_equal(fixed, fixed_plain)
+        np.testing.assert_array_equal(u, u_plain)
+
+
+def test_reeds_shepp_runner_up_is_the_second_least_candidate():
+    from planners.reeds_shepp import N_CANDIDATES, reeds_shepp_candidate, reeds_shepp_runner_up
+
+    rng = np.random.default_rng(3)
+    poses = list(rng.uniform([-4, -4, -np.pi], [4, 4, np.pi], (300, 3))) + [(2.0, 0.0, 0.0), (0.0, 0.0, np.pi), (1.0, 1.0, np.pi / 2)]
+    for x, y, phi in poses:
+        lengths = sorted(L for ok, L, *_ in (reeds_shepp_candidate(x, y, phi, m) for m in range(N_CANDIDATES)) if ok)
+        best, *_, runner_up = reeds_shepp_runner_up(x, y, phi)
+        assert best == lengths[0] and runner_up == lengths[1], (x, y, phi)
