@@ -30,8 +30,14 @@ from numba import njit, prange
 # treated as touching it (and conservative advancement cannot reach zero clearance).
 CONTACT = 1e-6
 TWO_PI = 2.0 * math.pi
-# Conservative advancement steps before the closed form takes over (see first_contact).
+# Conservative advancement steps before the closed form takes over (see first_contact), and
+# after it where it cannot (a motion that stays within a few micrometres of an obstacle for
+# MAX_ADVANCES steps is reported as touching it).
 ADVANCES = 4
+MAX_ADVANCES = 200_000
+# Arcs whose vertices turn farther than this from the centre are nearly straight: on them the
+# closed form's angles lose the digits a micrometre needs, and the steps go on instead.
+ARC_RADIUS = 10.0
 
 
 @dataclass(frozen=True)
@@ -306,6 +312,7 @@ def first_contact(x, y, theta, v, w, duration, bounds, edges, footprint, radius,
     # CONTACT / 2), so the footprint's distance to those edges is its clearance.
     near = np.empty(edges.shape[0], np.int64)
     n_near = 0
+    far = 0.0  # the largest vertex distance from the turning centre
     if abs(rate) <= 1e-12:
         speed = abs(v)
         ex, ey = x + v * end * c, y + v * end * s
@@ -317,7 +324,6 @@ def first_contact(x, y, theta, v, w, duration, bounds, edges, footprint, radius,
         # every point turns about the centre: its speed is |rate| times its distance from it
         cx = x - d * c - v / rate * s
         cy = y - d * s + v / rate * c
-        far = 0.0
         for q in range(footprint.shape[0]):
             far = max(far, math.hypot(x + c * footprint[q, 0] - s * footprint[q, 1] - cx,
                                       y + s * footprint[q, 0] + c * footprint[q, 1] - cy))
@@ -333,20 +339,40 @@ def first_contact(x, y, theta, v, w, duration, bounds, edges, footprint, radius,
         return t_wall
     # Conservative advancement while it settles the motion in a few steps (far from obstacles,
     # the usual case), then the closed form from where it got to (a motion that grazes an
-    # obstacle would otherwise take steps ever shorter as it nears it).
-    t = 0.0
-    for _ in range(ADVANCES):
-        # the clearance stays above CONTACT / 2 for this long (no point moves faster than speed)
+    # obstacle would otherwise take steps ever shorter as it nears it), where it is well
+    # conditioned: not on a nearly straight arc (its radius large, the angles lose digits), and
+    # a contact it finds confirmed by the distance there; else the steps go on.
+    t, clear, settled = _advance(x, y, theta, v, w, 0.0, clear, speed, end, edges, near, n_near, footprint, W, d, ADVANCES)
+    if settled:
+        return t if clear <= CONTACT else t_wall
+    if far <= ARC_RADIUS:
+        px, py, pt = flow_pose(x, y, theta, v, w, t, W, d)
+        hit = _edges_contact(px, py, pt, v, rate, end - t, edges, near, n_near, footprint, d)
+        if hit == np.inf:
+            return t_wall
+        qx, qy, qt = flow_pose(x, y, theta, v, w, t + hit, W, d)
+        if _edges_distance(qx, qy, math.cos(qt), math.sin(qt), edges, near, n_near, footprint) <= 2.0 * CONTACT:
+            return t + hit
+    t, clear, settled = _advance(x, y, theta, v, w, t, clear, speed, end, edges, near, n_near, footprint, W, d, MAX_ADVANCES)
+    return t if not settled or clear <= CONTACT else t_wall
+
+
+@njit(cache=True)
+def _advance(x, y, theta, v, w, t, clear, speed, end, edges, near, n_near, footprint, W, d, steps):
+    """Up to ``steps`` steps of conservative advancement from time ``t`` with clearance
+    ``clear`` (to the edges ``near[:n_near]``): ``(t, clear, settled)``, settled where the
+    clearance fell to ``CONTACT`` (at ``t``) or the motion reached ``end`` clear of them. Between
+    the poses it visits the clearance stays above ``CONTACT / 2``: no point moves faster than
+    ``speed``."""
+    for _ in range(steps):
         t += (clear - 0.5 * CONTACT) / speed
         if t >= end:
-            return t_wall
+            return end, np.inf, True
         px, py, pt = flow_pose(x, y, theta, v, w, t, W, d)
         clear = _edges_distance(px, py, math.cos(pt), math.sin(pt), edges, near, n_near, footprint)
         if clear <= CONTACT:
-            return t
-    px, py, pt = flow_pose(x, y, theta, v, w, t, W, d)
-    hit = _edges_contact(px, py, pt, v, rate, end - t, edges, near, n_near, footprint, d)
-    return t + hit if hit < np.inf else t_wall
+            return t, clear, True
+    return t, clear, False
 
 
 @njit(cache=True)
@@ -375,29 +401,14 @@ def _edges_contact(x, y, theta, v, rate, end, edges, near, n_near, footprint, d)
     discs about its ends) or an edge's end meets a footprint edge's offset lines: each in
     closed form, the vertex moving on a line or on a circle about the turning centre."""
     c, s = math.cos(theta), math.sin(theta)
-    m = footprint.shape[0]
-    best = np.inf
-    if abs(rate) <= 1e-12:
-        ux, uy = v * c, v * s
-        for q in range(m):
-            px = x + c * footprint[q, 0] - s * footprint[q, 1]
-            py = y + s * footprint[q, 0] + c * footprint[q, 1]
-            qx = x + c * footprint[q - 1, 0] - s * footprint[q - 1, 1]
-            qy = y + s * footprint[q - 1, 0] + c * footprint[q - 1, 1]
-            for n in range(n_near):
-                e = near[n]
-                ax, ay, bx, by = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
-                best = min(best, _line_entry(px, py, ux, uy, ax, ay, bx, by, end))
-                best = min(best, _disc_entry(px, py, ux, uy, ax, ay, end))
-                # the edge's ends against the footprint edge, in the body's frame
-                best = min(best, _line_entry(ax, ay, -ux, -uy, qx, qy, px, py, end))
-                best = min(best, _line_entry(bx, by, -ux, -uy, qx, qy, px, py, end))
-        return best if best <= end else np.inf
-    cx = x - d * c - v / rate * s
-    cy = y - d * s + v / rate * c
+    straight = abs(rate) <= 1e-12
+    ux, uy = v * c, v * s
+    cx = x - d * c - (0.0 if straight else v / rate * s)
+    cy = y - d * s + (0.0 if straight else v / rate * c)
     sigma = 1.0 if rate > 0 else -1.0
     limit = abs(rate) * end  # the angle turned
-    for q in range(m):
+    best = np.inf  # a time on a line, an angle on an arc
+    for q in range(footprint.shape[0]):
         px = x + c * footprint[q, 0] - s * footprint[q, 1]
         py = y + s * footprint[q, 0] + c * footprint[q, 1]
         qx = x + c * footprint[q - 1, 0] - s * footprint[q - 1, 1]
@@ -405,10 +416,18 @@ def _edges_contact(x, y, theta, v, rate, end, edges, near, n_near, footprint, d)
         for n in range(n_near):
             e = near[n]
             ax, ay, bx, by = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
-            best = min(best, _arc_line_entry(px, py, cx, cy, sigma, ax, ay, bx, by, limit))
-            best = min(best, _arc_disc_entry(px, py, cx, cy, sigma, ax, ay, limit))
-            best = min(best, _arc_line_entry(ax, ay, cx, cy, -sigma, qx, qy, px, py, limit))
-            best = min(best, _arc_line_entry(bx, by, cx, cy, -sigma, qx, qy, px, py, limit))
+            # the vertex against the edge; the edge's ends against the footprint edge, in the
+            # body's frame (where they move the other way)
+            if straight:
+                best = min(best, _line_entry(px, py, ux, uy, ax, ay, bx, by, end), _disc_entry(px, py, ux, uy, ax, ay, end),
+                           _line_entry(ax, ay, -ux, -uy, qx, qy, px, py, end), _line_entry(bx, by, -ux, -uy, qx, qy, px, py, end))
+            else:
+                best = min(best, _arc_line_entry(px, py, cx, cy, sigma, ax, ay, bx, by, limit),
+                           _arc_disc_entry(px, py, cx, cy, sigma, ax, ay, limit),
+                           _arc_line_entry(ax, ay, cx, cy, -sigma, qx, qy, px, py, limit),
+                           _arc_line_entry(bx, by, cx, cy, -sigma, qx, qy, px, py, limit))
+    if straight:
+        return best if best <= end else np.inf
     return best / abs(rate) if best <= limit else np.inf
 
 

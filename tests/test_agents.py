@@ -42,7 +42,7 @@ def test_expert_on_random_starts_never_collides():
 
 
 def test_predict_batched_equals_single():
-    env = gym.make("HJCar-v0")
+    env = gym.make("HJCar-v0", grid_shape=(61, 61, 48))  # three goals, one batch: small grids do
     expert = HJExpert(env)
     observations = np.stack([env.reset(seed=s)[0] for s in range(6)])
     single = np.stack([HJExpert(env).predict(o)[0] for o in observations])

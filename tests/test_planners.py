@@ -532,7 +532,8 @@ def _shapely_contact_time(problem, state, control, duration, contact):
     return hi
 
 
-@pytest.mark.parametrize("control", [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0), (1.0, 1.0), (-0.5, -1.0)])
+@pytest.mark.parametrize("control", [(1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0), (1.0, 1.0), (-0.5, -1.0),
+                                     (1.0, 1.2e-5), (-1.0, -2e-5)])  # the last two nearly straight arcs
 def test_grazing_motions_touch_where_shapely_says_they_come_within_contact(control):
     """Motions that start a hair from an obstacle and run along it (where stepping by the
     clearance would take thousands of steps) against shapely's distance, bisected: contact
@@ -619,3 +620,42 @@ def test_reeds_shepp_runner_up_is_the_second_least_candidate():
         lengths = sorted(L for ok, L, *_ in (reeds_shepp_candidate(x, y, phi, m) for m in range(N_CANDIDATES)) if ok)
         best, *_, runner_up = reeds_shepp_runner_up(x, y, phi)
         assert best == lengths[0] and runner_up == lengths[1], (x, y, phi)
+
+
+def test_nearly_straight_arcs_beside_walls_agree_with_shapely():
+    """Arcs of turning rate 1e-5 to 1e-4 (radii of hundreds to thousands) from poses a hair
+    from the narrow spot's walls and obstacles, over one step: a contact is reported where
+    shapely finds the footprint within a few micrometres (its samples lie 10 um apart), and none
+    where it finds it overlapping nowhere."""
+    from hjenv.maps import load_map
+    from planners.geometry import clearances
+
+    sc = load_map("narrow_spot")
+    car = Car()
+    problem = Problem(car, sc.workspace(), Goal(*sc.goals[0]))
+    bounds, edges, footprint, radius, W, d, reach = problem.geometry.motion_args
+    x0, x1, y0, y1 = problem.workspace.bounds
+    walls = shapely.Polygon([(x0 - 1, y0 - 1), (x1 + 1, y0 - 1), (x1 + 1, y1 + 1), (x0 - 1, y1 + 1)], [[(x0, y0), (x1, y0), (x1, y1), (x0, y1)]])
+    things = shapely.union_all([walls, problem.workspace.obstacle_union])
+    rng = np.random.default_rng(8)
+    n = 40000
+    poses = np.column_stack([rng.uniform(-0.3, 0.3, n), rng.uniform(0.0, 0.7, n), rng.uniform(-np.pi, np.pi, n)])
+    near = clearances(*(np.ascontiguousarray(poses[:, q]) for q in range(3)), bounds, edges, footprint, radius)
+    poses = poses[(near > 1e-5) & (near < 5e-4)][:60]
+    assert len(poses) >= 30
+    controls = [np.array([rng.choice([-1.0, 1.0]), rng.choice([-1.0, 1.0]) * 10 ** rng.uniform(-5, -4)]) for _ in poses]
+    # and one the expert met: past the spot's wall 0.18 mm away, where the angles' lost digits
+    # once reported a contact
+    poses = np.vstack([poses, [-0.00325469730785064, 0.30746479896065276, 1.4612771902533446]])
+    controls.append(np.array([1.0, 1.2298711157183387e-05]))
+    hits = 0
+    for s, control in zip(poses, controls):
+        ours = float(problem.first_contact(s, control, 0.02))
+        fine = car.flow(s, control, np.linspace(0.0, 0.02, 2001))
+        gap = shapely.distance(car.polygons_at(*fine.T), things).min()
+        if np.isfinite(ours):
+            hits += 1
+            assert gap <= 2e-5, (s, control, ours, gap)
+        else:
+            assert gap > 0.0, (s, control, gap)
+    assert 0 < hits < len(poses) - 1
