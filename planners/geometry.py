@@ -306,20 +306,10 @@ def first_contact(x, y, theta, v, w, duration, bounds, edges, footprint, radius,
     end = min(duration, t_wall)
     rate = w * W
     c, s = math.cos(theta), math.sin(theta)
-    # Only the edges that the swept footprint can come near are checked after the first pose:
-    # within the largest vertex distance from the turning centre, or the footprint's radius from
-    # the centre's straight path. Between poses no edge is crossed (the clearance stays above
-    # CONTACT / 2), so the footprint's distance to those edges is its clearance.
-    near = np.empty(edges.shape[0], np.int64)
-    n_near = 0
     far = 0.0  # the largest vertex distance from the turning centre
+    cx = cy = 0.0
     if abs(rate) <= 1e-12:
         speed = abs(v)
-        ex, ey = x + v * end * c, y + v * end * s
-        for e in range(edges.shape[0]):
-            if _segment_segment(x, y, ex, ey, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]) <= radius + 2.0 * CONTACT:
-                near[n_near] = e
-                n_near += 1
     else:
         # every point turns about the centre: its speed is |rate| times its distance from it
         cx = x - d * c - v / rate * s
@@ -328,14 +318,29 @@ def first_contact(x, y, theta, v, w, duration, bounds, edges, footprint, radius,
             far = max(far, math.hypot(x + c * footprint[q, 0] - s * footprint[q, 1] - cx,
                                       y + s * footprint[q, 0] + c * footprint[q, 1] - cy))
         speed = abs(rate) * far
+    clear = _obstacle_clearance(x, y, c, s, np.inf, edges, footprint, radius)
+    if clear <= CONTACT:
+        return 0.0
+    if speed == 0.0 or (clear - 0.5 * CONTACT) / speed >= end:
+        return t_wall  # no point of the body covers its clearance in time
+    # Only the edges that the swept footprint can come near are checked after the first pose:
+    # within the largest vertex distance from the turning centre, or the footprint's radius from
+    # the centre's straight path. Between poses no edge is crossed (the clearance stays above
+    # CONTACT / 2), so the footprint's distance to those edges is its clearance.
+    near = np.empty(edges.shape[0], np.int64)
+    n_near = 0
+    if abs(rate) <= 1e-12:
+        ex, ey = x + v * end * c, y + v * end * s
+        for e in range(edges.shape[0]):
+            if _segment_segment(x, y, ex, ey, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]) <= radius + 2.0 * CONTACT:
+                near[n_near] = e
+                n_near += 1
+    else:
         for e in range(edges.shape[0]):
             if _point_segment(cx, cy, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]) <= far + 2.0 * CONTACT:
                 near[n_near] = e
                 n_near += 1
-    clear = _obstacle_clearance(x, y, c, s, np.inf, edges, footprint, radius)
-    if clear <= CONTACT:
-        return 0.0
-    if speed == 0.0 or n_near == 0:
+    if n_near == 0:
         return t_wall
     # Conservative advancement while it settles the motion in a few steps (far from obstacles,
     # the usual case), then the closed form from where it got to (a motion that grazes an
