@@ -54,26 +54,39 @@ def _decode_box(o):
 
 
 @njit(cache=True)
-def _match(poses, goals, goal_poses, last_end, last_action, has_last):
-    """For each row: the nearest of ``goal_poses`` to its goal, and the last action of its VecEnv
-    index ``(v, omega, True)`` where the car is where that action led (the same episode), else
-    ``(0, 0, False)``; ``has_last`` is empty where there is no last batch of this size."""
-    n = poses.shape[0]
-    gids = np.zeros(n, np.int64)
-    prev_v = np.zeros(n)
-    prev_w = np.zeros(n)
-    has_prev = np.zeros(n, np.bool_)
-    for q in range(n):
+def _nearest_goals(goals, goal_poses):
+    """For each row of ``goals``, the nearest of ``goal_poses``."""
+    out = np.zeros(goals.shape[0], np.int64)
+    for q in range(goals.shape[0]):
         best = np.inf
         for g in range(goal_poses.shape[0]):
             dist = math.hypot(goals[q, 0] - goal_poses[g, 0], goals[q, 1] - goal_poses[g, 1]) + abs(
                 math.sin(0.5 * (goals[q, 2] - goal_poses[g, 2])))
             if dist < best:
-                best, gids[q] = dist, g
-        if has_last.shape[0] == n and has_last[q] and abs(last_end[q, 0] - poses[q, 0]) < 1e-4 and abs(
-                last_end[q, 1] - poses[q, 1]) < 1e-4 and abs(math.sin(last_end[q, 2] - poses[q, 2])) < 1e-4:
-            prev_v[q], prev_w[q], has_prev[q] = last_action[q, 0], last_action[q, 1], True
-    return gids, prev_v, prev_w, has_prev
+                best, out[q] = dist, g
+    return out
+
+
+@njit(cache=True)
+def _same_episode(end, x, y, theta):
+    """Whether the car at ``(x, y, theta)`` is where the last action led, ``end``."""
+    return abs(end[0] - x) < 1e-4 and abs(end[1] - y) < 1e-4 and abs(math.sin(end[2] - theta)) < 1e-4
+
+
+@njit(cache=True)
+def _previous_actions(poses, last_end, last_action, has_last):
+    """For each row, the last action of its VecEnv index and ``True`` where the car is where it
+    led (the same episode), else ``(0, 0, False)``; ``has_last`` is empty where the last batch
+    was of another size."""
+    n = poses.shape[0]
+    prev_v = np.zeros(n)
+    prev_w = np.zeros(n)
+    has_prev = np.zeros(n, np.bool_)
+    if has_last.shape[0] == n:
+        for q in range(n):
+            if has_last[q] and _same_episode(last_end[q], poses[q, 0], poses[q, 1], poses[q, 2]):
+                prev_v[q], prev_w[q], has_prev[q] = last_action[q, 0], last_action[q, 1], True
+    return prev_v, prev_w, has_prev
 
 
 class HJExpert:
@@ -120,8 +133,7 @@ class HJExpert:
         return int(self._goal_indices(np.asarray(goal, dtype=float)[None, :])[0])
 
     def _goal_indices(self, goals: np.ndarray) -> np.ndarray:
-        goals = np.ascontiguousarray(goals, dtype=float)
-        return _match(goals, goals, self._goal_poses(), self._last_end, self._last_action, np.zeros(0, dtype=bool))[0]
+        return _nearest_goals(np.ascontiguousarray(goals, dtype=float), self._goal_poses())
 
     def _goal_poses(self) -> np.ndarray:
         """The env's goal poses ``(n, 3)`` (a new map brings new goals)."""
@@ -205,7 +217,8 @@ class HJExpert:
             batched = o.ndim == 2
             poses, goals = _decode_box(np.ascontiguousarray(np.atleast_2d(o)))
         n = len(poses)
-        gids, prev_v, prev_w, has_prev = _match(poses, goals, self._goal_poses(), self._last_end, self._last_action, self._has_last)
+        gids = _nearest_goals(goals, self._goal_poses())
+        prev_v, prev_w, has_prev = _previous_actions(poses, self._last_end, self._last_action, self._has_last)
         present = np.unique(gids)
         args = self.batch_args(tuple(int(g) for g in present))
         if args is not None:
@@ -229,10 +242,8 @@ class HJExpert:
         if len(self.env.goals) > 1:
             gid = int(self._goal_indices(np.asarray(goal, dtype=float)[None, :])[0])
         prev_v, prev_w, has_prev = 0.0, 0.0, False
-        if len(self._has_last) == 1 and self._has_last[0]:
-            ex, ey, et = self._last_end[0].tolist()
-            if abs(ex - x) < 1e-4 and abs(ey - y) < 1e-4 and abs(math.sin(et - theta)) < 1e-4:
-                prev_v, prev_w, has_prev = float(self._last_action[0, 0]), float(self._last_action[0, 1]), True
+        if len(self._has_last) == 1 and self._has_last[0] and _same_episode(self._last_end[0], x, y, theta):
+            prev_v, prev_w, has_prev = float(self._last_action[0, 0]), float(self._last_action[0, 1]), True
         v, w = expert_control(x, y, theta, prev_v, prev_w, has_prev, *self.policy_args(gid))
         car = self.env.car
         (v_lo, w_lo), (v_hi, w_hi) = self._bounds

@@ -27,7 +27,8 @@ from numba import njit, prange
 
 from .geometry import CONTACT, clearance, first_contact, flow_pose
 from .interpolation import REACHABLE, interpolate_point
-from .reeds_shepp import DUBINS_WORDS, RS_WORDS, dubins_path, free_time, free_time_bound, reeds_shepp_best, relative_pose
+from .reeds_shepp import (DUBINS_WORDS, RS_WORDS, dubins_path, free_time, free_time_bound, reeds_shepp_best, relative_pose,
+                          segment_control)
 from .seeding import free_path_time
 from .value_function import LOOKAHEAD_STEPS  # the same horizons as ValueFunction.lookahead_values
 
@@ -77,9 +78,7 @@ def _path_controls(x, y, theta, gx, gy, gtheta, dubins, W, d, dt):
     for i in range(5):
         if letters[i] == 0 or abs(lengths[i]) < 1e-12:
             continue
-        v = 1.0 if lengths[i] > 0 else -1.0
-        w = v * (1.0 if letters[i] == 1 else (-1.0 if letters[i] == 3 else 0.0))
-        duration = abs(lengths[i]) / W
+        v, w, duration = segment_control(letters[i], lengths[i], W)
         if first:
             scale = min(1.0, duration / dt)
             fv, fw, first = v * scale, w * scale, False
@@ -119,22 +118,27 @@ def _lookahead(x, y, theta, v, w, cost, u, grid, tau, clear0, speed, bounds, edg
 
 
 @njit(cache=True, inline="always")
-def _body_speed(v, w, footprint, W, d):
-    """The greatest speed of a point of the footprint under ``(v, w)``: the rear axle moves at
-    ``|v|`` and the body turns about it at ``W |w|`` (a point of the footprint is no farther
-    from the rear axle than its farthest vertex). A pose of clearance ``c`` stays clear for
-    ``(c - CONTACT) / speed``."""
+def _rear_reach(footprint, d):
+    """The farthest a point of the footprint lies from the rear axle (its farthest vertex)."""
     far = 0.0
     for q in range(footprint.shape[0]):
         far = max(far, math.hypot(footprint[q, 0] + d, footprint[q, 1]))
-    return abs(v) + W * abs(w) * far
+    return far
 
 
 @njit(cache=True, inline="always")
-def _step_clear(x, y, theta, v, w, dt, clear0, bounds, edges, footprint, radius, W, d, reach):
+def _body_speed(v, w, rear_reach, W):
+    """The greatest speed of a point of the footprint under ``(v, w)``: the rear axle moves at
+    ``|v|`` and the body turns about it at ``W |w|``, no point farther from it than
+    ``rear_reach``. A pose of clearance ``c`` stays clear for ``(c - CONTACT) / speed``."""
+    return abs(v) + W * abs(w) * rear_reach
+
+
+@njit(cache=True, inline="always")
+def _step_clear(x, y, theta, v, w, dt, clear0, rear_reach, bounds, edges, footprint, radius, W, d, reach):
     """Whether the step of ``dt`` under ``(v, w)`` is collision-free: proven by the pose's
     clearance ``clear0`` where the body cannot cover it in ``dt``, else checked exactly."""
-    if clear0 - _body_speed(v, w, footprint, W, d) * dt > CONTACT:
+    if clear0 - _body_speed(v, w, rear_reach, W) * dt > CONTACT:
         return True
     return first_contact(x, y, theta, v, w, dt, bounds, edges, footprint, radius, W, d, reach) == np.inf
 
@@ -150,8 +154,8 @@ def _handover_target(x, y, theta, goal, targets, offsets, between, handover, dub
     only when its bound is the least left, and it is checked for collisions only when its exact
     time is. Each exact time ``t_q`` bounds the others likewise, ``t_k >= t_q - between[q, k]``
     (``between[q, k]``: the time from target ``k`` to target ``q``). So the first target checked
-    clear is the quickest clear one. Far from the goal a
-    bound on the time to the centre rules every target out before any exact time.
+    clear is the quickest clear one. Far from the goal a bound on the time to the centre rules
+    every target out before any exact time.
     """
     m = targets.shape[0]
     c, s = math.cos(theta), math.sin(theta)
@@ -215,6 +219,7 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, u, grid, c
     ``candidates``: the fixed candidates near the goal; the rest is the collision rule's.
     """
     clear0 = clearance(x, y, theta, bounds, edges, footprint, radius)
+    rear_reach = _rear_reach(footprint, d)
     if handover > 0.0:
         k, t_k = _handover_target(x, y, theta, goal, targets, offsets, between, handover, dubins, bounds, edges, footprint, radius, W,
                                   d, reach)
@@ -226,7 +231,7 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, u, grid, c
                 # The manoeuvre's first segment lasts the whole step and no step ends in the goal
                 # set: no step leaves less than t_k - dt (each is a path of duration dt), and
                 # this one does; it is taken where it and the manoeuvre after it are clear.
-                if _step_clear(x, y, theta, fv, fw, dt, clear0, bounds, edges, footprint, radius, W, d, reach):
+                if _step_clear(x, y, theta, fv, fw, dt, clear0, rear_reach, bounds, edges, footprint, radius, W, d, reach):
                     ex1, ey1, et1 = flow_pose(x, y, theta, fv, fw, dt, W, d)
                     _, ok = free_path_time(ex1, ey1, et1, gx, gy, gt, dubins, np.inf, bounds, edges, footprint, radius, W, d, reach)
                     if ok:
@@ -242,7 +247,7 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, u, grid, c
             ey = np.empty(n + 2)
             et = np.empty(n + 2)
             for q in range(n + 2):
-                if not _step_clear(x, y, theta, cv[q], cw[q], dt, clear0, bounds, edges, footprint, radius, W, d, reach):
+                if not _step_clear(x, y, theta, cv[q], cw[q], dt, clear0, rear_reach, bounds, edges, footprint, radius, W, d, reach):
                     continue
                 ex[q], ey[q], et[q] = flow_pose(x, y, theta, cv[q], cw[q], dt, W, d)
                 if _in_goal(ex[q], ey[q], et[q], goal):
@@ -262,10 +267,10 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, u, grid, c
     clear = np.zeros(m, dtype=np.bool_)
     for c in range(m):
         v, w = controls[c, 0], controls[c, 1]
-        if not _step_clear(x, y, theta, v, w, dt, clear0, bounds, edges, footprint, radius, W, d, reach):
+        if not _step_clear(x, y, theta, v, w, dt, clear0, rear_reach, bounds, edges, footprint, radius, W, d, reach):
             continue
         clear[c] = True
-        speed = _body_speed(v, w, footprint, W, d)
+        speed = _body_speed(v, w, rear_reach, W)
         q_best[c] = _lookahead(x, y, theta, v, w, cost[c], u, grid, tau, clear0, speed, bounds, edges, footprint, radius, W, d)
     if not clear.any():
         return 0.0, 0.0  # every step collides: stand still

@@ -437,6 +437,14 @@ def relative_pose(x, y, theta, gx, gy, gtheta, W, d):
 
 
 @njit(cache=True, inline="always")
+def segment_control(letter, length, W):
+    """A path segment (letter 1 left, 2 straight, 3 right; signed unit-radius length) as the
+    control that drives it and for how long: ``(v, omega, duration)``."""
+    v = 1.0 if length > 0 else -1.0
+    return v, v * (1.0 if letter == 1 else (-1.0 if letter == 3 else 0.0)), abs(length) / W
+
+
+@njit(cache=True, inline="always")
 def free_time_bound(x, y, c, s, theta, gx, gy, gt, W, d):
     """A lower bound on the free-space time (Reeds-Shepp or Dubins) from ``(x, y, theta)``
     (``c, s`` its cosine and sine) to ``(gx, gy, gt)``: the rear axle moves at unit speed at

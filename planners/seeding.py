@@ -14,7 +14,8 @@ import numpy as np
 from numba import njit, prange
 
 from .geometry import CONTACT, clearance, first_contact, flow_pose
-from .reeds_shepp import DUBINS_WORDS, N_CANDIDATES, RS_WORDS, dubins_path, reeds_shepp_candidate, reeds_shepp_runner_up, relative_pose
+from .reeds_shepp import (DUBINS_WORDS, N_CANDIDATES, RS_WORDS, dubins_path, reeds_shepp_candidate, reeds_shepp_runner_up,
+                          relative_pose, segment_control)
 
 # For a goal set: nodes whose free-space time to one of the set's sampled poses is at most this
 # are seeded from the quickest clear path to any of them (an upper bound within the sampling).
@@ -32,9 +33,7 @@ def _segment_clear(x, y, theta, letter, length, bounds, edges, footprint, radius
     collision-free, and the pose where it ends."""
     if letter == 0 or abs(length) < 1e-12:
         return True, x, y, theta
-    v = 1.0 if length > 0 else -1.0
-    w = v * (1.0 if letter == 1 else (-1.0 if letter == 3 else 0.0))
-    duration = abs(length) / W
+    v, w, duration = segment_control(letter, length, W)
     if first_contact(x, y, theta, v, w, duration, bounds, edges, footprint, radius, W, d, reach) < np.inf:
         return False, x, y, theta
     x, y, theta = flow_pose(x, y, theta, v, w, duration, W, d)
@@ -62,9 +61,8 @@ def _word_probe(x, y, theta, word, s0, s1, s2, s3, s4, bounds, edges, footprint,
             letter, length = RS_WORDS[word, n], segs[n]
             if letter == 0 or abs(length) < 1e-12:
                 continue
-            v = 1.0 if length > 0 else -1.0
-            w = v * (1.0 if letter == 1 else (-1.0 if letter == 3 else 0.0))
-            h = min(left, abs(length) / W)
+            v, w, duration = segment_control(letter, length, W)
+            h = min(left, duration)
             px, py, pt = flow_pose(px, py, pt, v, w, h, W, d)
             left -= h
             if left <= 0.0:

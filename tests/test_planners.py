@@ -659,3 +659,58 @@ def test_nearly_straight_arcs_beside_walls_agree_with_shapely():
         else:
             assert gap > 0.0, (s, control, gap)
     assert 0 < hits < len(poses) - 1
+
+
+def _shortest_paths_states(car, start, goal, dt):
+    """States every ``dt`` along each of the Reeds-Shepp paths that tie for the shortest."""
+    from planners.reeds_shepp import N_CANDIDATES, RS_WORDS, reeds_shepp_candidate, relative_pose, segment_control
+
+    found = [reeds_shepp_candidate(*relative_pose(*start, *goal, car.W, car.d), m) for m in range(N_CANDIDATES)]
+    best = min(L for ok, L, *_ in found if ok)
+    paths = []
+    for ok, L, word, *segments in found:
+        if not ok or L > best + 1e-9:
+            continue
+        s, states = np.asarray(start, float), [np.asarray(start, float)[None]]
+        for letter, length in zip(RS_WORDS[word], segments):
+            if letter == 0 or abs(length) < 1e-12:
+                continue
+            v, w, duration = segment_control(letter, length, car.W)
+            seg = car.flow(s, (v, w), np.linspace(0.0, duration, max(2, int(np.ceil(duration / dt)) + 1))[1:])
+            states.append(seg)
+            s = seg[-1]
+        paths.append(np.concatenate(states))
+    return paths
+
+
+def test_free_space_path_checks_in_the_parking_slot_agree_with_shapely():
+    """The seeding's check of a free-space path (seven probes, then the exact check, each of the
+    shortest paths where several tie) against shapely on those paths sampled every 0.4 ms of
+    driving: clear where shapely keeps one of them 10 um off everything, blocked where shapely
+    finds every one overlapping something."""
+    from hjenv.maps import load_map
+    from planners.seeding import free_path_time
+
+    sc = load_map("parallel_parking")
+    car = Car()
+    goal = np.array(sc.goals[0])
+    problem = Problem(car, sc.workspace(), Goal(*goal))
+    x0, x1, y0, y1 = problem.workspace.bounds
+    walls = shapely.Polygon([(x0 - 1, y0 - 1), (x1 + 1, y0 - 1), (x1 + 1, y1 + 1), (x0 - 1, y1 + 1)], [[(x0, y0), (x1, y0), (x1, y1), (x0, y1)]])
+    things = shapely.union_all([walls, problem.workspace.obstacle_union])
+    rng = np.random.default_rng(4)
+    clear = blocked = draws = 0
+    while (clear < 15 or blocked < 15) and draws < 3000:
+        draws += 1
+        s = goal + rng.uniform([-0.4, -0.1, -1.0], [0.4, 0.3, 1.0])  # in the slot and the lane beside it
+        if not problem.admissible(*s) or free_space_time(car, s, goal) > 0.6:
+            continue
+        _, ok = free_path_time(*s, *goal, False, 0.6, *problem.geometry.motion_args)
+        gap = max(shapely.distance(car.polygons_at(*states.T), things).min() for states in _shortest_paths_states(car, s, goal, 4e-4))
+        if gap > 1e-5:
+            assert ok, (s, gap)
+        if gap <= 0.0:
+            assert not ok, (s, gap)
+        clear += bool(ok)
+        blocked += not ok
+    assert clear >= 15 and blocked >= 15, (clear, blocked)
