@@ -9,7 +9,7 @@ from numba import njit
 from numba.typed import List
 
 from planners import free_space_time
-from planners.geometry import flow_pose, flow_poses
+from planners.geometry import flow_pose
 from planners.policy import exact_candidates, expert_control, expert_controls
 
 from hjenv.car_env import HJCarEnv
@@ -74,11 +74,13 @@ def _same_episode(end, x, y, theta):
 
 
 @njit(cache=True)
-def _previous_actions(poses, last_end, last_action, has_last):
-    """For each row, the last action of its VecEnv index and ``True`` where the car is where it
-    led (the same episode), else ``(0, 0, False)``; ``has_last`` is empty where the last batch
-    was of another size."""
+def _batch_rows(poses, goals, goal_poses, last_end, last_action, has_last):
+    """For each row: which of ``goal_poses`` its goal is (the nearest), and the last action of
+    its VecEnv index with ``True`` where the car is where it led (the same episode), else ``(0,
+    0, False)``; ``has_last`` is empty where the last batch was of another size. Also whether
+    every row has goal 0."""
     n = poses.shape[0]
+    gids = _nearest_goals(goals, goal_poses)
     prev_v = np.zeros(n)
     prev_w = np.zeros(n)
     has_prev = np.zeros(n, np.bool_)
@@ -86,7 +88,22 @@ def _previous_actions(poses, last_end, last_action, has_last):
         for q in range(n):
             if has_last[q] and _same_episode(last_end[q], poses[q, 0], poses[q, 1], poses[q, 2]):
                 prev_v[q], prev_w[q], has_prev[q] = last_action[q, 0], last_action[q, 1], True
-    return prev_v, prev_w, has_prev
+    return gids, prev_v, prev_w, has_prev, not gids.any()
+
+
+@njit(cache=True)
+def _step_ends(poses, actions, lo_v, lo_w, hi_v, hi_w, dt, W, d):
+    """Where each action leads in one step, as the env clips and integrates it, and the actions
+    in float32 (the action space's type)."""
+    n = poses.shape[0]
+    ends = np.empty((n, 3))
+    out = np.empty((n, 2), np.float32)
+    for q in range(n):
+        v = min(max(actions[q, 0], lo_v), hi_v)
+        w = min(max(actions[q, 1], lo_w), hi_w)
+        ends[q, 0], ends[q, 1], ends[q, 2] = flow_pose(poses[q, 0], poses[q, 1], poses[q, 2], v, w, dt, W, d)
+        out[q, 0], out[q, 1] = actions[q, 0], actions[q, 1]
+    return ends, out
 
 
 class HJExpert:
@@ -217,23 +234,23 @@ class HJExpert:
             batched = o.ndim == 2
             poses, goals = _decode_box(np.ascontiguousarray(np.atleast_2d(o)))
         n = len(poses)
-        gids = _nearest_goals(goals, self._goal_poses())
-        prev_v, prev_w, has_prev = _previous_actions(poses, self._last_end, self._last_action, self._has_last)
-        present = np.unique(gids)
-        args = self.batch_args(tuple(int(g) for g in present))
+        gids, prev_v, prev_w, has_prev, one_goal = _batch_rows(poses, goals, self._goal_poses(), self._last_end, self._last_action,
+                                                                self._has_last)
+        present = (0,) if one_goal else tuple(int(g) for g in np.unique(gids))
+        args = self.batch_args(present)
         if args is not None:
-            actions = expert_controls(poses, np.searchsorted(present, gids), prev_v, prev_w, has_prev, *args)
+            actions = expert_controls(poses, gids if one_goal else np.searchsorted(present, gids), prev_v, prev_w, has_prev, *args)
         else:
             actions = np.empty((n, 2))
             for gid in present:
                 rows = np.flatnonzero(gids == gid)
                 actions[rows] = expert_controls(poses[rows], np.zeros(len(rows), np.int64), prev_v[rows], prev_w[rows],
-                                                has_prev[rows], *self.batch_args((int(gid),)))
+                                                has_prev[rows], *self.batch_args((gid,)))
         car = self.env.car
-        self._last_end = flow_poses(poses, np.clip(actions, *self._bounds), float(self.env.dt), car.W, car.d)
+        (lo_v, lo_w), (hi_v, hi_w) = self._bounds
+        self._last_end, out = _step_ends(poses, actions, lo_v, lo_w, hi_v, hi_w, float(self.env.dt), car.W, car.d)
         self._last_action, self._has_last = actions, np.ones(n, dtype=bool)
-        actions = actions.astype(np.float32)
-        return (actions if batched else actions[0]), state
+        return (out if batched else out[0]), state
 
     def _one(self, pose, goal) -> np.ndarray:
         """One observation's action, in plain floats (numpy's per-call costs dominate here)."""

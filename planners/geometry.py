@@ -215,15 +215,6 @@ def flow_pose(x, y, theta, v, w, t, W, d):
     return rx + d * math.cos(theta1), ry + d * math.sin(theta1), theta1
 
 
-@njit(cache=True)
-def flow_poses(states, controls, t, W, d):
-    """:func:`flow_pose` for each row of ``states`` ``(n, 3)`` and ``controls`` ``(n, 2)``."""
-    out = np.empty((states.shape[0], 3))
-    for q in range(states.shape[0]):
-        out[q, 0], out[q, 1], out[q, 2] = flow_pose(states[q, 0], states[q, 1], states[q, 2], controls[q, 0], controls[q, 1], t, W, d)
-    return out
-
-
 @njit(cache=True, inline="always")
 def _first_cos_below(g0, sigma, a):
     """The least ``s >= 0`` with ``cos(g0 + sigma s) <= a`` (``inf`` if none)."""

@@ -148,8 +148,8 @@ def _handover_target(x, y, theta, goal, targets, offsets, between, handover, dub
     """The index of the quickest target within ``handover`` whose free-space manoeuvre is
     collision-free and its time, or ``(-1, inf)``.
 
-    Best first, lazily: each target starts at a lower bound on its time, the larger of its rear
-    axle's distance (unit speed) and ``t(s, centre) - offsets[k]`` (the triangle inequality,
+    Best first, lazily: each target starts at a lower bound on its time, the larger of
+    :func:`free_time_bound` and ``t(s, centre) - offsets[k]`` (the triangle inequality,
     ``offsets[k]`` being the time between the goal pose and target ``k``); its exact time is computed
     only when its bound is the least left, and it is checked for collisions only when its exact
     time is. Each exact time ``t_q`` bounds the others likewise, ``t_k >= t_q - between[q, k]``
@@ -167,10 +167,8 @@ def _handover_target(x, y, theta, goal, targets, offsets, between, handover, dub
     key = np.empty(m)
     exact = np.zeros(m, dtype=np.bool_)
     alive = np.ones(m, dtype=np.bool_)
-    rx, ry = x - d * c, y - d * s
     for k in range(m):
-        gx, gy = targets[k, 0] - d * math.cos(targets[k, 2]), targets[k, 1] - d * math.sin(targets[k, 2])
-        key[k] = max(math.hypot(gx - rx, gy - ry), t_centre - offsets[k])
+        key[k] = max(free_time_bound(x, y, c, s, theta, targets[k, 0], targets[k, 1], targets[k, 2], W, d), t_centre - offsets[k])
         if key[k] > handover:
             alive[k] = False
     while True:

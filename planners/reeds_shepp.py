@@ -420,6 +420,33 @@ def dubins_lengths(x, y, phi):
     return out
 
 
+@njit(cache=True, inline="always")
+def _sideways_length(offset, turn):
+    """The least unit-radius length of a path whose end lies ``offset`` to the side of its
+    start's heading line, the heading turning by ``turn`` (in ``[0, pi]``) in all."""
+    if turn >= 1.0:
+        return max(turn, offset + 0.5)
+    if offset >= 1.0 - 0.5 * turn * turn:
+        return offset + 1.0 - turn + 0.5 * turn * turn
+    return max(turn, math.sqrt(2.0 * turn * turn + 4.0 * offset) - turn)
+
+
+@njit(cache=True, inline="always")
+def length_bound(x, y, phi):
+    """A lower bound on the unit-radius Reeds-Shepp length (and so the Dubins length) from the
+    origin to ``(x, y, phi)``.
+
+    At arc length ``t`` of a path of length ``L`` the heading lies within ``t`` of the start's
+    and within ``L - t`` of the end's (unit turning rate), so the sideways speed ``|sin heading|``
+    is at most ``min(1, t, L - t + |phi|)``; its integral bounds how far to the side of the
+    start's heading line the end can lie, and, run backwards, the start to the side of the
+    end's. ``L`` is at least what either offset needs, the distance and the heading change."""
+    turn = abs((phi + math.pi) % (2.0 * math.pi) - math.pi)
+    side = abs(y)
+    back = abs(math.sin(phi) * x - math.cos(phi) * y)
+    return max(math.hypot(x, y), turn, _sideways_length(side, turn), _sideways_length(back, turn))
+
+
 # ---------------------------------------------------------------------------------------------
 # Car poses: the rear axle moves as a unicycle of turning radius 1 / W.
 # ---------------------------------------------------------------------------------------------
@@ -447,11 +474,12 @@ def segment_control(letter, length, W):
 @njit(cache=True, inline="always")
 def free_time_bound(x, y, c, s, theta, gx, gy, gt, W, d):
     """A lower bound on the free-space time (Reeds-Shepp or Dubins) from ``(x, y, theta)``
-    (``c, s`` its cosine and sine) to ``(gx, gy, gt)``: the rear axle moves at unit speed at
-    most, the heading at ``W``."""
-    rear = math.hypot(gx - d * math.cos(gt) - x + d * c, gy - d * math.sin(gt) - y + d * s)
-    turn = abs((gt - theta + math.pi) % (2.0 * math.pi) - math.pi) / W
-    return max(rear, turn)
+    (``c, s`` its cosine and sine) to ``(gx, gy, gt)``: :func:`length_bound` of the rear axles'
+    relative pose (the rear axle moves at unit speed at most, the heading at ``W``, and
+    sideways only as fast as the heading has turned)."""
+    ex = gx - d * math.cos(gt) - (x - d * c)
+    ey = gy - d * math.sin(gt) - (y - d * s)
+    return length_bound((c * ex + s * ey) * W, (-s * ex + c * ey) * W, gt - theta) / W
 
 
 @njit(cache=True)

@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit, prange
 
 from .geometry import CONTACT, clearance, first_contact, flow_pose
-from .reeds_shepp import (DUBINS_WORDS, N_CANDIDATES, RS_WORDS, dubins_path, reeds_shepp_candidate, reeds_shepp_runner_up,
+from .reeds_shepp import (DUBINS_WORDS, N_CANDIDATES, RS_WORDS, dubins_path, free_time_bound, reeds_shepp_candidate, reeds_shepp_runner_up,
                           relative_pose, segment_control)
 
 # For a goal set: nodes whose free-space time to one of the set's sampled poses is at most this
@@ -142,8 +142,8 @@ def seed_clear_paths(u, fixed, xg, yg, theta, targets, horizon, exact, dubins, b
     ``exact`` (the time is the true value for a point goal, an upper bound for a target set).
     Returns the number of such nodes.
 
-    A target is tried only where a lower bound on its time (the rear axles' distance at unit
-    speed, the heading change at the turning rate) is within the horizon, and a node only where
+    A target is tried only where a lower bound on its time (:func:`planners.reeds_shepp.free_time_bound`)
+    is within the horizon, and a node only where
     the rear axles' distance to the first target, less the farthest target's from it, is: most
     nodes of a map lie far beyond the horizon, and this costs them a few operations."""
     nt, nx, ny = u.shape
@@ -170,8 +170,7 @@ def seed_clear_paths(u, fixed, xg, yg, theta, targets, horizon, exact, dubins, b
             best = np.inf
             for q in range(m):
                 limit = min(horizon, best)
-                turn = abs((targets[q, 2] - theta[k] + math.pi) % (2.0 * math.pi) - math.pi) / W
-                if math.hypot(rear[q, 0] - rx, rear[q, 1] - ry) > limit + slack or turn > limit + slack:
+                if free_time_bound(xg[i], yg[j], c, s, theta[k], targets[q, 0], targets[q, 1], targets[q, 2], W, d) > limit + slack:
                     continue
                 t, clear = free_path_time(xg[i], yg[j], theta[k], targets[q, 0], targets[q, 1], targets[q, 2], dubins,
                                           limit, bounds, edges, footprint, radius, W, d, reach)

@@ -231,18 +231,17 @@ def target_distances(targets: np.ndarray, W: float, d: float) -> np.ndarray:
 
 
 @njit(cache=True)
-def _time_to_targets(x, y, theta, targets, between, W, d):
+def _time_to_targets(x, y, theta, targets, between, W, d, cutoff):
     """The least free-space (Reeds-Shepp) time from ``(x, y, theta)`` to the poses of
     ``targets``, which one gives it, and with which candidate: exact, as the scheme needs it at
-    the nodes (see :func:`factor_corrections`).
+    the nodes (see :func:`factor_corrections`); ``(inf, -1, -1)`` where it exceeds ``cutoff``.
 
-    Best first: each target starts at a lower bound on its time (the rear axles' distance at unit
-    speed, and the heading change over the turning rate), and every exact time ``t_q`` bounds the
-    others by the triangle inequality, ``t_k >= t_q - between[q, k]``. The full search runs only for
-    a target whose bound is the least left and below the best time found, so the result is the
-    same as searching every target, at about half the cost for the maps' goal sets (their poses
-    lie close together, so an exact time bounds the others closely; from afar, not closely enough
-    to skip most of them)."""
+    Best first: each target starts at a lower bound on its time (:func:`free_time_bound`), and
+    every exact time ``t_q`` bounds the others by the triangle inequality, ``t_k >= t_q -
+    between[q, k]``. The full search runs only for a target whose bound is the least left, below
+    the best time found and within ``cutoff``, so the result is the same as searching every
+    target (the maps' goal sets' poses lie close together, so an exact time bounds the others
+    closely; from afar, not closely enough to skip most of them)."""
     m = targets.shape[0]
     low = np.empty(m)
     done = np.zeros(m, np.bool_)
@@ -259,7 +258,7 @@ def _time_to_targets(x, y, theta, targets, between, W, d):
                 q, least = k, low[k]
         # every target left is bounded below by the best: done (with the slack, one that ties
         # the best exactly is still searched, and ties go to the lower index, as in order)
-        if q < 0 or least >= best:
+        if q < 0 or least >= best or least > cutoff:
             break
         done[q] = True
         px, py, phi = relative_pose(x, y, theta, targets[q, 0], targets[q, 1], targets[q, 2], W, d)
@@ -270,33 +269,62 @@ def _time_to_targets(x, y, theta, targets, between, W, d):
         for k in range(m):
             if not done[k]:
                 low[k] = max(low[k], t - between[q, k] - TRIANGLE_SLACK)
+    if best > cutoff:
+        return np.inf, -1, -1
     return best, target, which
 
 
 @njit(parallel=True, cache=True)
-def free_times(shape, xg, yg, theta, targets, between, W, d, reach):
+def free_times(shape, xg, yg, theta, targets, between, W, d, horizon):
     """The free-space time to the nearest pose of ``targets`` at every node (laid out ``(theta,
-    x, y)``) where it may be at most ``reach`` (``inf`` where a lower bound exceeds that for
-    every target: the rear axles' distance and the heading change over the turning rate), which
-    target gives it and with which Reeds-Shepp candidate (-1 where not computed); see
-    :func:`_time_to_targets` (``between``: :func:`target_distances`)."""
+    x, y)``) where it is at most ``horizon`` (``inf`` elsewhere), which target gives it and with
+    which Reeds-Shepp candidate (-1 where not computed); see :func:`_time_to_targets`
+    (``between``: :func:`target_distances`)."""
     nt, nx, ny = shape
     out = np.full(shape, np.inf)
     target = np.full(shape, -1, np.int8)
     which = np.full(shape, -1, np.int8)
+    # a node farther from the first target's rear axle than the horizon and the targets' spread
+    # is beyond every target: most nodes of a map, at a few operations each
+    rx0, ry0 = targets[0, 0] - d * math.cos(targets[0, 2]), targets[0, 1] - d * math.sin(targets[0, 2])
+    spread = 0.0
+    for q in range(targets.shape[0]):
+        spread = max(spread, math.hypot(targets[q, 0] - d * math.cos(targets[q, 2]) - rx0,
+                                        targets[q, 1] - d * math.sin(targets[q, 2]) - ry0))
     for kk in prange(nt * nx):
         k = kk // nx
         i = kk % nx
         c, s = math.cos(theta[k]), math.sin(theta[k])
         for j in range(ny):
-            near = False
-            for q in range(targets.shape[0]):
-                if free_time_bound(xg[i], yg[j], c, s, theta[k], targets[q, 0], targets[q, 1], targets[q, 2], W, d) <= reach:
-                    near = True
-                    break
-            if near:
-                out[k, i, j], target[k, i, j], which[k, i, j] = _time_to_targets(xg[i], yg[j], theta[k], targets, between, W, d)
+            if math.hypot(xg[i] - d * c - rx0, yg[j] - d * s - ry0) - spread > horizon + TRIANGLE_SLACK:
+                continue
+            out[k, i, j], target[k, i, j], which[k, i, j] = _time_to_targets(xg[i], yg[j], theta[k], targets, between, W, d, horizon)
     return out, target, which
+
+
+@njit(parallel=True, cache=True)
+def free_times_at_feet(u0, target, which, rows, xg, yg, theta, targets, between, W, d, oi, oj, ok, wx, wy, wt):
+    """Complete :func:`free_times` (in place) at every corner of the feet of the nodes with a row
+    (``rows >= 0``), whatever its time: the corrections and the factored interpolation read
+    ``u0``, the target and the candidate there."""
+    nt, nx, ny = u0.shape
+    nc = oi.shape[1]
+    needed = np.zeros(u0.shape, np.bool_)
+    for k in range(nt):
+        for i in range(nx):
+            for j in range(ny):
+                if rows[k, i, j] < 0:
+                    continue
+                for c in range(nc):
+                    inside, a0, a1, b0, b1, t0, t1, _, _, _ = _foot_cell(i, j, k, c, oi, oj, ok, wx, wy, wt, nx, ny, nt)
+                    if inside:
+                        for t in (t0, t1):
+                            needed[t, a0, b0] = needed[t, a0, b1] = needed[t, a1, b0] = needed[t, a1, b1] = True
+    nodes = np.argwhere(needed & (target < 0))
+    for n in prange(nodes.shape[0]):
+        k, i, j = nodes[n, 0], nodes[n, 1], nodes[n, 2]
+        u0[k, i, j], target[k, i, j], which[k, i, j] = _time_to_targets(xg[i], yg[j], theta[k], targets, between, W, d, np.inf)
+    return nodes.shape[0]
 
 
 @njit(parallel=True, cache=True)
@@ -511,13 +539,11 @@ class SemiLagrangian:
         if car.controls == "dubins":
             raise ValueError("the Dubins car's free-space time jumps (forward only): it cannot be factored out")
         targets = goal_targets(problem.goal)
-        # every corner of a factored node's feet: a foot's rear axle is within tau of the node's,
-        # a corner's within a cell (and d times a heading step) of the foot's
-        reach = horizon + 2.0 * self.tau + float(np.hypot(*grid.spacing[:2]))
         between = target_distances(targets, car.W, car.d)
-        u0, target, which = free_times(self.u.shape, grid.x, grid.y, grid.theta, targets, between, car.W, car.d, reach)
+        u0, target, which = free_times(self.u.shape, grid.x, grid.y, grid.theta, targets, between, car.W, car.d, horizon)
         chosen = (u0 <= horizon) & ~self.fixed
         self.rows = np.where(chosen, np.cumsum(chosen).reshape(chosen.shape) - 1, -1).astype(np.int32)
+        free_times_at_feet(u0, target, which, self.rows, grid.x, grid.y, grid.theta, targets, between, car.W, car.d, *self.tables)
         corr = factor_corrections(u0, target, which, self.rows, self.cost, grid.x, grid.y, grid.theta, targets, car.W, car.d,
                                   *self.tables)
         # a last column: each node's lower bound, the free-space time to a point goal (to a goal

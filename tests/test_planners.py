@@ -489,7 +489,8 @@ def test_kinks_count_reversals_between_driving_runs_only():
 @pytest.mark.slow
 def test_free_times_to_a_goal_set_equal_the_search_over_every_target(car):
     """The best-first search with triangle-inequality bounds gives what searching every target
-    in order gives: the same time, target and Reeds-Shepp candidate."""
+    in order gives: the same time, target and Reeds-Shepp candidate where it is within the
+    horizon, nothing beyond it."""
     from planners.reeds_shepp import reeds_shepp_search, relative_pose
     from planners.semi_lagrangian import free_times, goal_targets, target_distances
 
@@ -501,13 +502,17 @@ def test_free_times_to_a_goal_set_equal_the_search_over_every_target(car):
         u0, target, which = free_times(shape, grid.x, grid.y, grid.theta, targets, target_distances(targets, car.W, car.d),
                                        car.W, car.d, 0.8)
         nodes = np.argwhere(np.isfinite(u0))
-        assert len(nodes) > 1000
-        for k, i, j in nodes[rng.choice(len(nodes), 400, replace=False)]:
+        beyond = np.argwhere(~np.isfinite(u0))
+        assert len(nodes) > 1000 and len(beyond) > 1000
+        picked = np.concatenate([nodes[rng.choice(len(nodes), 400, replace=False)], beyond[rng.choice(len(beyond), 200, replace=False)]])
+        for k, i, j in picked:
             best = (np.inf, -1, -1)
             for q, pose in enumerate(targets):
                 length, index = reeds_shepp_search(*relative_pose(grid.x[i], grid.y[j], grid.theta[k], *pose, car.W, car.d))[:2]
                 if length / car.W < best[0]:
                     best = (length / car.W, q, index)
+            if best[0] > 0.8:  # beyond the horizon: not computed
+                best = (np.inf, -1, -1)
             assert (u0[k, i, j], target[k, i, j], which[k, i, j]) == best
 
 
@@ -609,6 +614,31 @@ def test_seeding_skips_only_the_targets_and_nodes_the_exact_test_would_reject():
         assert (fixed & mask).sum() > 20
         np.testing.assert_array_equal(fixed, fixed_plain)
         np.testing.assert_array_equal(u, u_plain)
+
+
+def test_length_bound_is_below_ompls_reeds_shepp_and_dubins_lengths():
+    """The lower bound that prunes the searches (seeding, factoring, the expert) against OMPL's
+    lengths at unit radius: never above them, at every scale, and well above the distance and
+    the heading change where the end lies to the side (there most of a path's length goes)."""
+    ob = pytest.importorskip("ompl.base")
+    from planners.reeds_shepp import length_bound
+
+    rng = np.random.default_rng(11)
+    poses = np.concatenate([rng.uniform([-s, -s, -np.pi], [s, s, np.pi], (1500, 3)) for s in (0.05, 0.3, 1.0, 4.0)]
+                           + [np.column_stack([rng.uniform(-0.01, 0.01, 300), rng.uniform(-1.5, 1.5, 300), rng.normal(0, 0.2, 300)])])
+    for space in (ob.ReedsSheppStateSpace(1.0), ob.DubinsStateSpace(1.0)):
+        a, b = space.allocState(), space.allocState()
+        a.setXY(0.0, 0.0)
+        a.setYaw(0.0)
+        gaps = []
+        for x, y, phi in poses:
+            b.setXY(float(x), float(y))
+            b.setYaw(float(phi))
+            gaps.append(space.distance(a, b) - length_bound(x, y, phi))
+        assert min(gaps) >= -1e-9, min(gaps)
+    # sideways by 0.1: at least 2 sqrt(0.1) (up and back to the heading), not the distance 0.1
+    assert length_bound(0.0, 0.1, 0.0) == pytest.approx(2 * np.sqrt(0.1))
+    assert length_bound(0.0, 3.0, 0.0) == pytest.approx(4.0)  # beyond the turning radius: 3 + 1
 
 
 def test_reeds_shepp_runner_up_is_the_second_least_candidate():
