@@ -305,6 +305,30 @@ def reeds_shepp_candidate(x, y, phi, index):
 
 
 @njit(cache=True)
+def reeds_shepp_least(x, y, phi, candidates):
+    """The least length over the candidates whose bits are set in ``candidates`` (bit ``m``:
+    candidate ``m`` of :func:`reeds_shepp_candidate`, each computed as there), ``inf`` where none
+    is feasible; the sine and cosine of ``phi`` once for all of them."""
+    sp, cp = math.sin(phi), math.cos(phi)
+    xb = x * cp + y * sp
+    yb = x * sp - y * cp
+    best = np.inf
+    for index in range(N_CANDIDATES):
+        if not candidates & (1 << index):
+            continue
+        fam = index // 4
+        sym = index % 4
+        bx = xb if fam >= 8 else x
+        by = yb if fam >= 8 else y
+        sx = -1.0 if sym == 1 or sym == 3 else 1.0
+        sy = -1.0 if sym >= 2 else 1.0
+        ok, _, s0, s1, s2, s3, s4 = _rs_family(fam, sx * bx, sy * by, sx * sy * phi, sx * sy * sp, cp)
+        if ok:
+            best = min(best, abs(s0) + abs(s1) + abs(s2) + abs(s3) + abs(s4))
+    return best
+
+
+@njit(cache=True)
 def reeds_shepp_path(x, y, phi):
     """:func:`reeds_shepp_best` as ``(length, word, segments)`` with the five segments an array."""
     L, word, s0, s1, s2, s3, s4 = reeds_shepp_best(x, y, phi)

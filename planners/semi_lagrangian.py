@@ -30,7 +30,7 @@ from numba import njit, prange
 
 from .grid import Grid
 from .interpolation import BIG, REACHABLE
-from .reeds_shepp import N_CANDIDATES, free_time_bound, reeds_shepp_candidate, reeds_shepp_search, relative_pose
+from .reeds_shepp import N_CANDIDATES, free_time_bound, reeds_shepp_least, reeds_shepp_search, relative_pose
 from .seeding import SET_RING, SET_SHRINK
 
 MIN_ADMISSIBLE_WEIGHT = 0.5  # feet next to walls, see _interpolate_admissible
@@ -381,11 +381,7 @@ def factor_corrections(u0, target, which, rows, cost, xg, yg, theta, targets, W,
                     if not chosen[q]:
                         continue
                     sx, sy, sphi = relative_pose(px, py, pt, targets[q, 0], targets[q, 1], targets[q, 2], W, d)
-                    for m in range(N_CANDIDATES):
-                        if candidates & (1 << m):
-                            good, L, _, _, _, _, _, _ = reeds_shepp_candidate(sx, sy, sphi, m)
-                            if good and L < foot:
-                                foot = L
+                    foot = min(foot, reeds_shepp_least(sx, sy, sphi, candidates))
                 # never closer than the triangle inequality allows (u0(s) <= cost + u0(foot)): where
                 # the node's own u0 came from fewer candidates than the foot's, a short step
                 # would otherwise be a loop of negative cost

@@ -98,7 +98,8 @@ def solve(
         goal set ``u0`` is the time to the nearest of the poses that seed it. Default
         ``FACTOR_HORIZON`` (0.6) for a point goal and 0 (off) for a goal set, where the
         free-space times to its 27 poses make it costly (at 101 x 101 x 72 in free space, 0.6
-        takes the median error from +1.3% to +0.2% and the solve from 5 s to 22 s); ``inf``
+        takes the mean error from +1.3% to +0.2% and the solve from 2.3 s to 8 s:
+        ``benchmarks/bench_goal_set.py``); ``inf``
         factors every node. Not used with ``energy_weight`` or the Dubins car (whose free-space
         time jumps).
     energy_weight : float
