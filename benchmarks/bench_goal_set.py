@@ -8,6 +8,7 @@ of its values and its error on ``--starts`` random starts at least 0.25 s from t
 
     python benchmarks/bench_goal_set.py                          # 101 x 101 x 72, horizons 0, 0.3, 0.6
     python benchmarks/bench_goal_set.py --against /tmp/main      # and another checkout, alternating
+    python benchmarks/bench_goal_set.py --goal 0.5 0.5 0 --factor 0.6    # a point goal (factored by default)
 
 Each (checkout, horizon) solve runs in a fresh process, the checkouts alternating ``--repeat``
 times; seconds are least / median.
@@ -51,6 +52,7 @@ print(json.dumps({"seconds": seconds, "factor_seconds": vf.info.factor_seconds, 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--grid", default="101x101x72", help="NXxNYxNT (default 101x101x72)")
+    p.add_argument("--goal", type=float, nargs="+", default=list(GOAL), help="x y theta [position_tol heading_tol] (default the maps' set)")
     p.add_argument("--factor", type=float, nargs="+", default=[0.0, 0.3, 0.6], help="factor horizons (default 0 0.3 0.6)")
     p.add_argument("--starts", type=int, default=1000, help="random starts (default 1000)")
     p.add_argument("--repeat", type=int, default=1, help="solves per checkout and horizon, alternating (default 1)")
@@ -59,7 +61,7 @@ def main(argv=None) -> None:
     shape = [int(v) for v in args.grid.split("x")]
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     roots = [here] + ([os.path.abspath(args.against)] if args.against else [])
-    car, goal = Car(), Goal(*GOAL)
+    car, goal = Car(), Goal.coerce(args.goal)
     rng = np.random.default_rng(3)
     samples = dense_goal_samples(goal)
     starts, truth = [], []
@@ -70,7 +72,7 @@ def main(argv=None) -> None:
             starts.append(s)
             truth.append(t)
     starts, truth = np.array(starts), np.array(truth)
-    print(f"machine: {platform.node()} {platform.machine()} {os.cpu_count()} cores, numba {numba.__version__}; goal set {GOAL}, "
+    print(f"machine: {platform.node()} {platform.machine()} {os.cpu_count()} cores, numba {numba.__version__}; goal {tuple(args.goal)}, "
           f"grid {args.grid}, {args.starts} starts; error: u / free-space time to the set - 1")
     print("| factor horizon | checkout | seconds (least / median) | factoring s | passes | mean | p95 | max | min | values (finite, sum) |")
     print("|---:|---|---:|---:|---:|---:|---:|---:|---:|---|")
@@ -81,7 +83,7 @@ def main(argv=None) -> None:
             runs = {root: [] for root in roots}
             for _ in range(args.repeat):
                 for root in roots:
-                    out = subprocess.run([sys.executable, "-c", WORKER, root, json.dumps(GOAL), json.dumps(shape), str(horizon), path],
+                    out = subprocess.run([sys.executable, "-c", WORKER, root, json.dumps(args.goal), json.dumps(shape), str(horizon), path],
                                          cwd=os.path.dirname(root), capture_output=True, text=True)
                     if out.returncode:
                         raise RuntimeError(f"{root} failed:\n{out.stderr[-2000:]}")
