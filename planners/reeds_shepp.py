@@ -507,6 +507,21 @@ def free_time_bound(x, y, c, s, theta, gx, gy, gt, W, d):
 
 
 @njit(cache=True)
+def rear_axle_spread(targets, d):
+    """The first pose's rear axle of ``targets`` ``(n, 3)`` and the farthest another's lies from
+    it: a pose whose rear axle is more than ``t`` plus that from it is more than ``t`` from every
+    target (the rear axle moves at unit speed at most), which rules out most nodes of a map at a
+    few operations each."""
+    rx0 = targets[0, 0] - d * math.cos(targets[0, 2])
+    ry0 = targets[0, 1] - d * math.sin(targets[0, 2])
+    spread = 0.0
+    for q in range(targets.shape[0]):
+        spread = max(spread, math.hypot(targets[q, 0] - d * math.cos(targets[q, 2]) - rx0,
+                                        targets[q, 1] - d * math.sin(targets[q, 2]) - ry0))
+    return rx0, ry0, spread
+
+
+@njit(cache=True)
 def free_time(x, y, theta, gx, gy, gtheta, dubins, W, d):
     """The free-space optimal time between two car poses: the rear axles' Reeds-Shepp (or
     Dubins) length at radius ``1 / W``, driven at unit speed."""

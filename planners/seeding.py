@@ -14,8 +14,8 @@ import numpy as np
 from numba import njit, prange
 
 from .geometry import CONTACT, clearance, first_contact, flow_pose
-from .reeds_shepp import (DUBINS_WORDS, N_CANDIDATES, RS_WORDS, dubins_path, free_time_bound, reeds_shepp_candidate, reeds_shepp_runner_up,
-                          relative_pose, segment_control)
+from .reeds_shepp import (DUBINS_WORDS, N_CANDIDATES, RS_WORDS, dubins_path, free_time_bound, rear_axle_spread,
+                          reeds_shepp_candidate, reeds_shepp_runner_up, relative_pose, segment_control)
 
 # For a goal set: nodes whose free-space time to one of the set's sampled poses is at most this
 # are seeded from the quickest clear path to any of them (an upper bound within the sampling).
@@ -148,13 +148,7 @@ def seed_clear_paths(u, fixed, xg, yg, theta, targets, horizon, exact, dubins, b
     nodes of a map lie far beyond the horizon, and this costs them a few operations."""
     nt, nx, ny = u.shape
     m = targets.shape[0]
-    rear = np.empty((m, 2))
-    for q in range(m):
-        rear[q, 0] = targets[q, 0] - d * math.cos(targets[q, 2])
-        rear[q, 1] = targets[q, 1] - d * math.sin(targets[q, 2])
-    spread = 0.0
-    for q in range(m):
-        spread = max(spread, math.hypot(rear[q, 0] - rear[0, 0], rear[q, 1] - rear[0, 1]))
+    rx0, ry0, spread = rear_axle_spread(targets, d)
     slack = 1e-9  # the bounds' rounding: never skip a target the exact test would take
     counts = np.zeros(nt * nx, np.int64)
     for kk in prange(nt * nx):
@@ -164,8 +158,7 @@ def seed_clear_paths(u, fixed, xg, yg, theta, targets, horizon, exact, dubins, b
         for j in range(ny):
             if fixed[k, i, j]:
                 continue
-            rx, ry = xg[i] - d * c, yg[j] - d * s
-            if math.hypot(rear[0, 0] - rx, rear[0, 1] - ry) - spread > horizon + slack:
+            if math.hypot(xg[i] - d * c - rx0, yg[j] - d * s - ry0) - spread > horizon + slack:
                 continue
             best = np.inf
             for q in range(m):

@@ -30,7 +30,7 @@ from numba import njit, prange
 
 from .grid import Grid
 from .interpolation import BIG, REACHABLE
-from .reeds_shepp import N_CANDIDATES, free_time_bound, reeds_shepp_least, reeds_shepp_search, relative_pose
+from .reeds_shepp import N_CANDIDATES, free_time_bound, rear_axle_spread, reeds_shepp_least, reeds_shepp_search, relative_pose
 from .seeding import SET_RING, SET_SHRINK
 
 MIN_ADMISSIBLE_WEIGHT = 0.5  # feet next to walls, see _interpolate_admissible
@@ -284,13 +284,7 @@ def free_times(shape, xg, yg, theta, targets, between, W, d, horizon):
     out = np.full(shape, np.inf)
     target = np.full(shape, -1, np.int8)
     which = np.full(shape, -1, np.int8)
-    # a node farther from the first target's rear axle than the horizon and the targets' spread
-    # is beyond every target: most nodes of a map, at a few operations each
-    rx0, ry0 = targets[0, 0] - d * math.cos(targets[0, 2]), targets[0, 1] - d * math.sin(targets[0, 2])
-    spread = 0.0
-    for q in range(targets.shape[0]):
-        spread = max(spread, math.hypot(targets[q, 0] - d * math.cos(targets[q, 2]) - rx0,
-                                        targets[q, 1] - d * math.sin(targets[q, 2]) - ry0))
+    rx0, ry0, spread = rear_axle_spread(targets, d)
     for kk in prange(nt * nx):
         k = kk // nx
         i = kk % nx
