@@ -11,7 +11,7 @@ id                          map
 ``HJCar-v0``                ``obstacles``: the three-path obstacle course
 ``HJCarFree-v0``            ``free``: free space
 ``HJCarParallelParking-v0`` ``parallel_parking``: kerbside slot between two parked cars
-``HJCarNarrowSpot-v0``      ``narrow_spot``: a spot 0.1 wide off a dead-end aisle (three kinks)
+``HJCarNarrowSpot-v0``      ``narrow_spot``: a spot 0.1 wide off a dead-end aisle (the real footprint)
 ``HJCarPocket-v0``          ``pocket``: a pocket 0.1 wide for a car 0.08 wide, open towards it
 ``HJCarGoal-v0``            goal-conditioned obstacle course (HER)
 ``HJCarParkingLot-v0``      a seeded family of parking lots (``map_seed=``)

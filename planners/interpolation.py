@@ -66,3 +66,36 @@ def interpolate(u, x0, y0, dx, dy, dt, px, py, pt):
     for m in prange(n):
         out[m] = interpolate_point(u, x0, y0, dx, dy, dt, px[m], py[m], pt[m])
     return out
+
+
+@njit(parallel=True, cache=True)
+def interpolate_reached(u, x0, y0, dx, dy, dt, px, py, pt):
+    """Trilinear interpolation over the reached corners alone, renormalised (``BIG`` where none
+    is reached or outside the grid): for admissible poses within a cell of a wall, whose cell
+    has corners the front never reached."""
+    nt, nx, ny = u.shape
+    n = px.shape[0]
+    out = np.empty(n)
+    for m in prange(n):
+        fx = (px[m] - x0) / dx
+        fy = (py[m] - y0) / dy
+        out[m] = BIG
+        if not (fx >= 0.0 and fx <= nx - 1 and fy >= 0.0 and fy <= ny - 1 and np.isfinite(pt[m])):
+            continue
+        a0 = min(int(math.floor(fx)), nx - 2)
+        b0 = min(int(math.floor(fy)), ny - 2)
+        ft = (pt[m] % TWO_PI) / dt
+        t0 = int(math.floor(ft))
+        at = ft - t0
+        t0 = t0 % nt
+        total = 0.0
+        weight = 0.0
+        for q in range(8):
+            w = ((fx - a0) if q & 1 else 1.0 - (fx - a0)) * ((fy - b0) if q & 2 else 1.0 - (fy - b0)) * (at if q & 4 else 1.0 - at)
+            val = u[(t0 + 1) % nt if q & 4 else t0, a0 + (q & 1), b0 + ((q >> 1) & 1)]
+            if w > 0.0 and val < REACHABLE:
+                total += w * val
+                weight += w
+        if weight > 0.0:
+            out[m] = total / weight
+    return out

@@ -15,10 +15,18 @@ of several per cent; ``u - u0`` is zero wherever the free path is optimal and sm
 Where a manoeuvre reverses within a step, no single control follows it for a whole ``tau``: the
 short steps do, and factored they lose nothing to interpolation.
 
-Next to walls, a node none of whose stencils is wholly admissible interpolates over its
-admissible corners alone (where they carry at least half the weight), and such nodes are
-re-swept among themselves after every pass: they depend on each other in loops that a pass
-moves one step.
+Next to walls and obstacles a step is taken only if its motion is clear, checked exactly
+(:func:`wall_steps`) wherever its foot's cell has an inadmissible corner, and the inadmissible
+nodes that share a cell with an admissible one are *ghosts*: they carry values too, updated
+like any node but only by steps that leave the obstacle within ``GHOST_DEPTH`` cells' travel
+and are clear from then on. A path that grazes an obstacle passes within a cell of it, where
+every foot's cell has an inadmissible corner; without ghosts only steps whose cells are wholly
+admissible count, which keeps paths a cell away from every obstacle, and for a car a cell
+sideways costs far more than a cell (at the post beside the goal in ``benchmarks/bench_truth.py``,
+5% on the median start). Ghost values also give time-to-go at poses within a cell of a wall.
+Nodes none of whose stencils is wholly reached interpolate over their admissible corners alone
+(where they carry at least half the weight), and such nodes are re-swept among themselves after
+every pass: they depend on each other in loops that a pass moves one step.
 """
 
 from __future__ import annotations
@@ -28,12 +36,17 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from .geometry import CONTACT, clearance, first_contact, flow_pose
 from .grid import Grid
 from .interpolation import BIG, REACHABLE
 from .reeds_shepp import N_CANDIDATES, free_time_bound, rear_axle_spread, reeds_shepp_least, reeds_shepp_search, relative_pose
 from .seeding import SET_RING, SET_SHRINK
 
 MIN_ADMISSIBLE_WEIGHT = 0.5  # feet next to walls, see _interpolate_admissible
+# A ghost's step counts if it leaves the obstacle within this many cells' travel of the fastest
+# control (a ghost lies within a cell of an admissible node in each direction) and is clear
+# from then on: deeper, it would cross the obstacle rather than leave it.
+GHOST_DEPTH = 1.5
 # Steps (fractions of tau) tried at factored nodes: an optimal path that reverses or switches
 # within tau of a node follows no single control for a whole step, and a full step alone then
 # overestimates by up to tau; with u0 factored out the short steps lose nothing to interpolation.
@@ -50,7 +63,7 @@ ORDERS = [(si, sj, sk) for si in (1, -1) for sj in (1, -1) for sk in (1, -1)]
 
 
 @njit(parallel=True, cache=True, fastmath=False)
-def semi_lagrangian_sweep(u, fixed, cost, n_base, rows, corr, u0, oi, oj, ok, wx, wy, wt, si, sj, sk, nchunks):
+def semi_lagrangian_sweep(u, fixed, cost, n_base, rows, corr, u0, walls, blocked, limit, oi, oj, ok, wx, wy, wt, si, sj, sk, nchunks):
     """``u(s) = min_c [cost_c + I[u](Phi_c(s, tau))]`` with trilinear ``I``, one pass.
 
     The foot of the characteristic from node ``(k, i, j)`` under control ``c`` is the node offset
@@ -72,7 +85,7 @@ def semi_lagrangian_sweep(u, fixed, cost, n_base, rows, corr, u0, oi, oj, ok, wx
                     if fixed[k, i, j]:
                         continue
                     old = u[k, i, j]
-                    best = _semi_lagrangian_node(u, fixed, cost, n_base, rows, corr, u0, oi, oj, ok, wx, wy, wt, k, i, j)
+                    best = _semi_lagrangian_node(u, fixed, cost, n_base, rows, corr, u0, walls, blocked, limit, oi, oj, ok, wx, wy, wt, k, i, j)
                     if best < old:
                         u[k, i, j] = best
                         diff = old - best if old < REACHABLE else np.inf
@@ -83,7 +96,7 @@ def semi_lagrangian_sweep(u, fixed, cost, n_base, rows, corr, u0, oi, oj, ok, wx
 
 
 @njit(cache=True, fastmath=False)
-def semi_lagrangian_nodes(u, fixed, cost, n_base, rows, corr, u0, oi, oj, ok, wx, wy, wt, nodes, repeats, tol):
+def semi_lagrangian_nodes(u, fixed, cost, n_base, rows, corr, u0, walls, blocked, limit, oi, oj, ok, wx, wy, wt, nodes, repeats, tol):
     """The update of :func:`semi_lagrangian_sweep` on the nodes ``(k, i, j)`` of ``nodes`` only,
     in turn, up to ``repeats`` times or until no value changes by more than ``tol``. Returns the
     largest total change of a node. For nodes coupled tightly to each other, such as those next
@@ -99,7 +112,7 @@ def semi_lagrangian_nodes(u, fixed, cost, n_base, rows, corr, u0, oi, oj, ok, wx
             q = qq if rep % 2 == 0 else n - 1 - qq  # there and back: loops settle both ways
             k, i, j = nodes[q, 0], nodes[q, 1], nodes[q, 2]
             old = u[k, i, j]
-            best = _semi_lagrangian_node(u, fixed, cost, n_base, rows, corr, u0, oi, oj, ok, wx, wy, wt, k, i, j)
+            best = _semi_lagrangian_node(u, fixed, cost, n_base, rows, corr, u0, walls, blocked, limit, oi, oj, ok, wx, wy, wt, k, i, j)
             if best < old:
                 u[k, i, j] = best
                 r = max(r, old - best if old < REACHABLE else np.inf)
@@ -132,16 +145,20 @@ def _foot_cell(i, j, k, c, oi, oj, ok, wx, wy, wt, nx, ny, nt):
 
 
 @njit(cache=True, fastmath=False, inline="always")  # inlined: a call per node costs 20% of a pass
-def _semi_lagrangian_node(u, fixed, cost, n_base, rows, corr, u0, oi, oj, ok, wx, wy, wt, k, i, j):
+def _semi_lagrangian_node(u, fixed, cost, n_base, rows, corr, u0, walls, blocked, limit, oi, oj, ok, wx, wy, wt, k, i, j):
     """The least of ``u[k, i, j]`` and its semi-Lagrangian update."""
     nt, nx, ny = u.shape
     old = u[k, i, j]
     r = rows[k, i, j]
+    w = walls[k, i, j]
+    ghost = w >= 0 and blocked[w, blocked.shape[1] - 1]
     # factored nodes try every step, the others the full step only
     nc = oi.shape[1] if r >= 0 else n_base
     full = BIG  # over the controls whose stencil is all reached
     fallback = BIG
     for c in range(nc):
+        if w >= 0 and blocked[w, c]:
+            continue  # its motion collides (see wall_steps)
         inside, a0, a1, b0, b1, t0, t1, fx, fy, ft = _foot_cell(i, j, k, c, oi, oj, ok, wx, wy, wt, nx, ny, nt)
         if not inside:
             continue
@@ -156,13 +173,18 @@ def _semi_lagrangian_node(u, fixed, cost, n_base, rows, corr, u0, oi, oj, ok, wx
             val += corr[r, c]
         if val < REACHABLE:
             full = min(full, val)
-        elif full >= REACHABLE:
+        elif full >= REACHABLE and not ghost:
             # a corner with positive weight is unreached or inadmissible
-            foot = _interpolate_admissible(u, u0, r >= 0, fixed, t0, t1, a0, a1, b0, b1, fx, fy, ft)
+            foot = _interpolate_admissible(u, u0, r >= 0, fixed, walls, blocked, t0, t1, a0, a1, b0, b1, fx, fy, ft)
             fallback = min(fallback, cost[c] + (corr[r, c] if r >= 0 else 0.0) + foot)
     # Where no control has a whole stencil of reached nodes (a front thinner than the stencil,
     # next to walls), the admissible corners alone.
     best = full if full < REACHABLE else fallback
+    if ghost and not best < limit:
+        # a ghost takes only a time from a whole stencil, never a mixture with the large
+        # starting value: beside a wall it would pass that on to admissible nodes that lean on
+        # it and on each other, where no front ever replaces it
+        return old
     if r >= 0:
         # never below the node's proven lower bound (the free-space time to a point goal):
         # interpolating u - u0 across a concave kink of it would undershoot by a little
@@ -200,6 +222,97 @@ def thin_stencil_nodes(inadmissible, oi, oj, ok, wx, wy, wt):
                         break
                 out[k, i, j] = thin
     return out
+
+
+@njit(cache=True)
+def _touches(inadmissible, i, j, k, c, oi, oj, ok, wx, wy, wt):
+    """Whether control ``c``'s foot from node ``(k, i, j)`` lies inside the grid in a cell with
+    an inadmissible corner of positive weight."""
+    nt, nx, ny = inadmissible.shape
+    inside, a0, a1, b0, b1, t0, t1, _, _, ft = _foot_cell(i, j, k, c, oi, oj, ok, wx, wy, wt, nx, ny, nt)
+    if not inside:
+        return False
+    if ft == 0.0:
+        t1 = t0
+    return (inadmissible[t0, a0, b0] or inadmissible[t0, a0, b1] or inadmissible[t0, a1, b0] or inadmissible[t0, a1, b1]
+            or inadmissible[t1, a0, b0] or inadmissible[t1, a0, b1] or inadmissible[t1, a1, b0] or inadmissible[t1, a1, b1])
+
+
+@njit(parallel=True, cache=True)
+def wall_nodes(inadmissible, ghost, near, oi, oj, ok, wx, wy, wt):
+    """The nodes whose steps :func:`wall_steps` checks: the ghosts, and the admissible nodes with
+    a step whose foot's cell has an inadmissible corner (only those ``near`` one can have)."""
+    nt, nx, ny = inadmissible.shape
+    nc = oi.shape[1]
+    out = np.zeros(inadmissible.shape, np.bool_)
+    for kk in prange(nt * nx):
+        k = kk // nx
+        i = kk % nx
+        for j in range(ny):
+            if ghost[k, i, j]:
+                out[k, i, j] = True
+            elif near[k, i, j] and not inadmissible[k, i, j]:
+                for c in range(nc):
+                    if _touches(inadmissible, i, j, k, c, oi, oj, ok, wx, wy, wt):
+                        out[k, i, j] = True
+                        break
+    return out
+
+
+@njit(parallel=True, cache=True)
+def wall_steps(nodes, inadmissible, xg, yg, theta, controls, durations, oi, oj, ok, wx, wy, wt, depth,
+               bounds, edges, footprint, radius, W, d, reach):
+    """``blocked[q, c]``: the scheme may not take step ``c`` (``controls[c]`` for
+    ``durations[c]``) from node ``nodes[q]``; the last column: the node is a ghost. From an admissible node, a step whose foot's cell
+    has an inadmissible corner is blocked if its motion collides (checked exactly, as the
+    environment does, :func:`planners.geometry.first_contact`); steps whose cells are wholly
+    admissible are not checked. From a ghost (inadmissible), a step is blocked unless it ends
+    admissible and, run backwards from its end, stays clear for all but ``depth`` of it."""
+    n = nodes.shape[0]
+    nc = controls.shape[0]
+    blocked = np.zeros((n, nc + 1), np.bool_)
+    for q in prange(n):
+        k, i, j = nodes[q, 0], nodes[q, 1], nodes[q, 2]
+        x, y, th = xg[i], yg[j], theta[k]
+        ghost = inadmissible[k, i, j]
+        blocked[q, nc] = ghost
+        for c in range(nc):
+            v, w, t = controls[c, 0], controls[c, 1], durations[c]
+            if not ghost:
+                if _touches(inadmissible, i, j, k, c, oi, oj, ok, wx, wy, wt):
+                    blocked[q, c] = first_contact(x, y, th, v, w, t, bounds, edges, footprint, radius, W, d, reach) < np.inf
+                continue
+            ex, ey, et = flow_pose(x, y, th, v, w, t, W, d)
+            if clearance(ex, ey, et, bounds, edges, footprint, radius) <= CONTACT:
+                blocked[q, c] = True
+            else:
+                blocked[q, c] = first_contact(ex, ey, et, -v, -w, max(t - depth, 0.0), bounds, edges, footprint, radius, W, d, reach) < np.inf
+    return blocked
+
+
+def dilate(mask: np.ndarray, reach) -> np.ndarray:
+    """The nodes (laid out ``(theta, x, y)``) within ``reach = (in theta, in x, in y)`` nodes of
+    one in ``mask``, periodic in theta."""
+    out = mask.copy()
+    for axis, r in enumerate(reach):
+        for _ in range(int(r)):
+            grown = out.copy()
+            if axis == 0:
+                grown |= np.roll(out, 1, 0) | np.roll(out, -1, 0)
+            else:
+                lo = [slice(None)] * 3
+                hi = [slice(None)] * 3
+                lo[axis], hi[axis] = slice(1, None), slice(None, -1)
+                grown[tuple(lo)] |= out[tuple(hi)]
+                grown[tuple(hi)] |= out[tuple(lo)]
+            out = grown
+    return out
+
+
+def ghost_nodes(inadmissible: np.ndarray) -> np.ndarray:
+    """The inadmissible nodes (laid out ``(theta, x, y)``) that share a cell with an admissible
+    one: within a node of it in each direction."""
+    return dilate(~inadmissible, (1, 1, 1)) & inadmissible
 
 
 def _ties(m: int) -> int:
@@ -392,7 +505,7 @@ def goal_targets(goal) -> np.ndarray:
 
 
 @njit(cache=True)
-def _interpolate_admissible(u, u0, factored, fixed, t0, t1, a0, a1, b0, b1, fx, fy, ft):
+def _interpolate_admissible(u, u0, factored, fixed, walls, blocked, t0, t1, a0, a1, b0, b1, fx, fy, ft):
     """Trilinear interpolation over the admissible corners only, renormalised, where they carry
     at least ``MIN_ADMISSIBLE_WEIGHT`` (the foot is nearer free space than the obstacle); ``BIG``
     otherwise, and wherever an admissible corner is still unreached. Next to a wall the foot of a
@@ -420,9 +533,10 @@ def _interpolate_admissible(u, u0, factored, fixed, t0, t1, a0, a1, b0, b1, fx, 
         full += w * base
         v = u[t, a, b]
         if v >= REACHABLE:
-            if not fixed[t, a, b]:
+            row = walls[t, a, b]
+            if not (fixed[t, a, b] or (row >= 0 and blocked[row, blocked.shape[1] - 1])):
                 return BIG  # admissible but unreached
-            continue  # inadmissible
+            continue  # inadmissible (unreached ghosts among them: they only add stencils)
         total += w * (v - base)
         weight += w
     if weight < MIN_ADMISSIBLE_WEIGHT:
@@ -491,8 +605,9 @@ class SemiLagrangian:
 
     name = "semi_lagrangian"
 
-    def __init__(self, car, grid: Grid, mask: np.ndarray, cost_rate: np.ndarray, tau_cells: float,
+    def __init__(self, problem, grid: Grid, mask: np.ndarray, cost_rate: np.ndarray, tau_cells: float,
                  aligned: bool, threads: int, tol: float, large: float, unreachable: float):
+        car = problem.car
         dx, dy, dt = grid.spacing
         self.grid = grid
         self.tau = tau_cells / max(1.0 / min(dx, dy), car.W / dt)
@@ -507,9 +622,24 @@ class SemiLagrangian:
         self.tol = tol
         self.unreachable = unreachable
         inadmissible = np.ascontiguousarray(~mask.transpose(2, 0, 1))
-        self.fixed = inadmissible.copy()
-        self.u = np.where(inadmissible, BIG, large)
+        self.ghost = ghost_nodes(inadmissible)
         self.thin_mask = thin_stencil_nodes(inadmissible, *parts[0])
+        # the steps next to walls, checked exactly (see wall_steps)
+        oi, oj, ok = self.tables[:3]
+        reach = [np.abs(o).max() + 1 for o in (ok, oi, oj)]  # how far a foot's cell reaches
+        checked = wall_nodes(inadmissible, self.ghost, dilate(inadmissible, reach), *self.tables)
+        self.walls = np.where(checked, np.cumsum(checked).reshape(checked.shape) - 1, -1).astype(np.int32)
+        controls = np.tile(car.control_set, (len(STEPS), 1))
+        durations = np.repeat(np.array(STEPS) * self.tau, self.n_base)
+        self.blocked = wall_steps(np.argwhere(checked).astype(np.int64), inadmissible, grid.x, grid.y, grid.theta, controls,
+                                  durations, *self.tables, GHOST_DEPTH * self.tau / tau_cells, *problem.geometry.motion_args)
+        # a ghost none of whose steps counts stays an obstacle node; the others start unreached
+        # and take only times (see the kernel)
+        live = np.zeros(self.ghost.shape, bool)
+        live[checked] = ~self.blocked[:, :-1].all(axis=1)
+        self.ghost &= live
+        self.fixed = inadmissible & ~self.ghost
+        self.u = np.where(inadmissible, BIG, large)
         self.strict_from: int | None = None
         self._reached: list[int] = []
         self.rows = np.full(self.u.shape, -1, np.int32)
@@ -558,25 +688,27 @@ class SemiLagrangian:
         order = sweep_orders(self.grid, n, self.aligned)
         self.node_updates += self.free_nodes
         if self.strict_from is None:
-            r = semi_lagrangian_sweep(self.u, self.fixed, self.cost, self.n_base, self.rows, self.corr, self.u0, *self.tables, *order, self.threads)
+            r = semi_lagrangian_sweep(self.u, self.fixed, self.cost, self.n_base, self.rows, self.corr, self.u0, self.walls, self.blocked, self.unreachable, *self.tables, *order, self.threads)
             self._reached.append(int(np.count_nonzero(self.u < self.unreachable)))
             if len(self._reached) > CYCLE and self._reached[-1] - self._reached[-1 - CYCLE] <= SETTLED_GROWTH * self.free_nodes:
                 self.u[self.u >= self.unreachable] = BIG
                 self.strict_from = n + 1
             return r, False
         before = self.u.copy()
-        r = semi_lagrangian_sweep(self.u, self.fixed, self.cost, self.n_base, self.rows, self.corr, self.u0, *self.tables, *order, self.threads)
+        r = semi_lagrangian_sweep(self.u, self.fixed, self.cost, self.n_base, self.rows, self.corr, self.u0, self.walls, self.blocked, self.unreachable, *self.tables, *order, self.threads)
         # the nodes still moving, once they are few: loops of nodes leaning on each other
         moving = before - self.u > self.tol
         few = np.count_nonzero(moving) <= SLOW_FRACTION * self.free_nodes
         slow = np.argwhere(self.thin_mask | moving if few else self.thin_mask)
         if len(slow):
             self.node_updates += THIN_REPEATS * len(slow)
-            r = max(r, semi_lagrangian_nodes(self.u, self.fixed, self.cost, self.n_base, self.rows, self.corr, self.u0, *self.tables, slow, THIN_REPEATS, self.tol))
+            r = max(r, semi_lagrangian_nodes(self.u, self.fixed, self.cost, self.n_base, self.rows, self.corr, self.u0, self.walls, self.blocked, self.unreachable, *self.tables, slow, THIN_REPEATS, self.tol))
         return r, True
 
     def theta_major(self) -> np.ndarray:
-        """The values laid out ``(theta, x, y)``, ``inf`` where unreachable."""
+        """The values laid out ``(theta, x, y)``, ``inf`` where unreachable; finite at the ghosts
+        the front reached (inadmissible nodes within a cell of admissible ones), so that poses
+        next to walls interpolate."""
         u = self.u
         u[u >= self.unreachable] = np.inf
         return u

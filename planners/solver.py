@@ -34,7 +34,7 @@ from .workspace import Workspace
 
 SCHEMES = ("semi_lagrangian", "paper")
 # Raised whenever a solve with the same arguments gives different numbers (cached files are keyed by it).
-SOLVER_VERSION = 7
+SOLVER_VERSION = 8
 # The "large number" admissible nodes start from, and the value above which a node counts as
 # unreachable: stencils that mix in the large number stay far above any true time.
 LARGE = 1e6
@@ -166,7 +166,7 @@ def solve(
         if scheme == "paper":
             state = PaperScheme(car, grid, mask, threads, float(tol), LARGE, UNREACHABLE)
         else:
-            state = SemiLagrangian(car, grid, mask, running_cost(car.control_set, energy_weight), float(tau_cells),
+            state = SemiLagrangian(problem, grid, mask, running_cost(car.control_set, energy_weight), float(tau_cells),
                                    bool(aligned_sweeps), threads, float(tol), LARGE, UNREACHABLE)
         seed_start = time.perf_counter()
         seeded = initial_values(problem, grid, mask, *state.node_views(), seed_horizon)

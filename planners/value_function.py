@@ -117,21 +117,25 @@ class ValueFunction:
     def time_to_go(self, x, y, theta, check_collision: bool = True) -> np.ndarray:
         """Interpolated optimal time to the goal (``np.inf`` where unreachable or inadmissible).
 
-        Trilinear between nodes, periodic in theta; ``inf`` if any interpolation corner is
-        unreachable. With ``check_collision`` poses whose footprint meets an obstacle or wall
-        are ``inf`` too.
+        Trilinear between nodes, periodic in theta. With ``check_collision`` poses whose
+        footprint meets an obstacle or wall are ``inf``, and an admissible pose whose cell has
+        unreached corners (within a cell of a wall) interpolates over its reached corners alone;
+        without it, ``inf`` wherever any interpolation corner is unreached.
         """
         x, y, theta = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x, y, theta)))
         shape = x.shape
         dx, dy, dt = self.grid.spacing
-        out = interpolation.interpolate(
-            self._u, self.grid.xlim[0], self.grid.ylim[0], dx, dy, dt,
-            np.ascontiguousarray(x.ravel()), np.ascontiguousarray(y.ravel()), np.ascontiguousarray(theta.ravel()),
-        )
+        px, py, pt = (np.ascontiguousarray(a.ravel()) for a in (x, y, theta))
+        out = interpolation.interpolate(self._u, self.grid.xlim[0], self.grid.ylim[0], dx, dy, dt, px, py, pt)
+        if check_collision:
+            collides = np.asarray(self.problem.collides(px, py, pt)).reshape(-1)
+            near_wall = np.flatnonzero((out >= interpolation.REACHABLE) & ~collides)
+            if len(near_wall):
+                out[near_wall] = interpolation.interpolate_reached(
+                    self._u, self.grid.xlim[0], self.grid.ylim[0], dx, dy, dt, px[near_wall], py[near_wall], pt[near_wall])
+            out[collides] = np.inf
         out[out >= interpolation.REACHABLE] = np.inf
         out = out.reshape(shape)
-        if check_collision:
-            out = np.where(self.problem.collides(x, y, theta), np.inf, out)
         return out if shape else float(out)
 
     def gradient(self, x, y, theta) -> np.ndarray:
@@ -150,19 +154,18 @@ class ValueFunction:
     # -- controls ------------------------------------------------------------------------------
     def lookahead_values(self, x, y, theta) -> np.ndarray:
         """``min_h [h L_c + u(Phi_c(s, h))]`` over ``h = tau, 2 tau, 3 tau`` for every control
-        ``c`` (``L_c`` its running cost, 1 for time), shape ``(..., n_controls)``."""
+        ``c`` (``L_c`` its running cost, 1 for time), a horizon counting only while the motion
+        stays clear (checked exactly, as the scheme's steps are), shape ``(..., n_controls)``."""
+        step = self.lookahead
         states = np.stack(np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x, y, theta))), axis=-1)
         controls = self.car.control_set
-        best = self.lookahead * self.cost_rate + self.time_to_go(*np.moveaxis(self.car.flow(states[..., None, :], controls, self.lookahead), -1, 0), check_collision=False)
-        clear = np.ones(best.shape, dtype=bool)
-        for n in range(1, LOOKAHEAD_STEPS):
-            # a longer horizon counts only while the exact footprint stays clear on the way
-            before = self.car.flow(states[..., None, :], controls, n * self.lookahead)
-            clear &= ~self.problem.collides(before[..., 0], before[..., 1], before[..., 2])
-            h = (n + 1) * self.lookahead
+        contact = self.problem.first_contact(states[..., None, :], controls, LOOKAHEAD_STEPS * step)
+        best = np.full(contact.shape, np.inf)
+        for n in range(1, LOOKAHEAD_STEPS + 1):
+            h = n * step
             feet = self.car.flow(states[..., None, :], controls, h)
             q = h * self.cost_rate + self.time_to_go(feet[..., 0], feet[..., 1], feet[..., 2], check_collision=False)
-            best = np.where(clear, np.minimum(best, q), best)
+            best = np.where(h < contact, np.minimum(best, q), best)
         return best
 
     def control(self, x, y, theta, method: str = "lookahead") -> np.ndarray:

@@ -41,6 +41,7 @@ def test_expert_on_random_starts_never_collides():
     assert stats["ratio_mean"] < 1.02
 
 
+@pytest.mark.slow  # compiles the batched kernel and solves three goals: slow tier
 def test_predict_batched_equals_single():
     env = gym.make("HJCar-v0", grid_shape=(61, 61, 48))  # three goals, one batch: small grids do
     expert = HJExpert(env)
@@ -112,6 +113,7 @@ def test_expert_works_in_vec_envs_with_evaluate_policy():
     assert max(lengths) < hjenv.MAX_EPISODE_STEPS
 
 
+@pytest.mark.slow  # three episodes in the goal env's default grids: slow tier
 def test_expert_in_the_goal_conditioned_env():
     env = gym.make("HJCarGoal-v0")
     expert = HJExpert(env)

@@ -33,16 +33,26 @@ def _narrow_spot_rollouts(shape):
 
 
 @pytest.mark.parametrize("shape", [(81, 76, 72), pytest.param((121, 114, 96), marks=pytest.mark.slow)])
-def test_narrow_spot_path_has_three_kinks_on_two_grids(shape):
-    """The paper's claim: with obstacles, two kinks (Reeds-Shepp's bound) are not enough. From
-    the aisle start the optimal path backs up, drives in, turns, backs up again and drives in:
-    three kinks, on this grid and the next finer one, at either rollout step."""
+def test_narrow_spot_is_entered_no_slower_than_ompls_best_path(shape):
+    """The paper's narrow spot (0.1 wide for a car 0.08 wide, the real footprint): from the aisle
+    start the rollouts at either step end in the spot without touching anything, re-integrated
+    200 poses a step, and take at most 2% longer than the shortest collision-free path OMPL
+    finds. (The paper's path has three kinks; into the goal set (0.02, 0.1) one kink can be
+    faster: ``docs/bench/truth.md``.)"""
+    pytest.importorskip("ompl")
+    from planners.truth import best_path
+
     vf, rollouts = _narrow_spot_rollouts(shape)
+    start = np.array(rollouts[0].states[0])
+    found = best_path(vf.problem, start, time_limit=2.0, seed=0)
     for r in rollouts:
         assert r.reached and not r.collided
-        assert r.kinks == 3, (shape, r.kink_indices())
+        for s, c, h in zip(r.states[:-1], r.controls, np.diff(r.times)):
+            poses = vf.car.flow(np.broadcast_to(s, (200, 3)), np.broadcast_to(c, (200, 2)), np.linspace(0, h, 200))
+            assert not vf.problem.collides(*poses.T).any()
         ends = vf.car.footprint_at(*r.states[-1])
         assert -0.05 < ends[:, 0].min() and ends[:, 0].max() < 0.05 and ends[:, 1].min() > 0.25  # in the spot
+        assert r.times[-1] <= 1.02 * found.length, (r.times[-1], found.length, r.kinks)
 
 
 @pytest.mark.slow

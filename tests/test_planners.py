@@ -744,3 +744,76 @@ def test_free_space_path_checks_in_the_parking_slot_agree_with_shapely():
         clear += bool(ok)
         blocked += not ok
     assert clear >= 15 and blocked >= 15, (clear, blocked)
+
+
+def _dense_min_distance(problem, state, control, t0, t1, n=200):
+    """shapely's least distance from the footprint to the obstacles over ``n`` poses of the
+    motion between times ``t0`` and ``t1``."""
+    ts = np.linspace(t0, t1, n)
+    poses = problem.car.flow(np.broadcast_to(state, (n, 3)), np.broadcast_to(control, (n, 2)), ts)
+    return shapely.distance(problem.car.polygons_at(*poses.T), problem.workspace.obstacle_union).min()
+
+
+def test_steps_beside_obstacles_are_blocked_where_shapely_sees_them_collide():
+    """The scheme's steps next to obstacles (``semi_lagrangian.wall_steps``) against shapely on
+    200 poses of each motion: from an admissible node, a step whose foot's cell has an
+    inadmissible corner is blocked if and only if it collides; from a ghost (an inadmissible node
+    sharing a cell with an admissible one), a step counts only if it ends clear and is clear for
+    all but ``GHOST_DEPTH`` cells of its travel."""
+    from planners.car import running_cost
+    from planners.semi_lagrangian import GHOST_DEPTH, STEPS, SemiLagrangian
+
+    car = Car()
+    post = ((0.36, 0.49), (0.38, 0.49), (0.38, 0.51), (0.36, 0.51))
+    bar = ((0.3, 0.59), (0.7, 0.59), (0.7, 0.61), (0.3, 0.61))
+    problem = Problem(car, Workspace(obstacles=(post, bar)), Goal(0.5, 0.5, 0.0))
+    grid = Grid((41, 41, 24), (0.1, 0.9), (0.2, 0.9))  # the walls far outside it
+    mask = problem.admissible_mask(grid)
+    scheme = SemiLagrangian(problem, grid, mask, running_cost(car.control_set, 0.0), 2.0, True, 1, 1e-6, 1e6, 1e3)
+    inadmissible = ~mask.transpose(2, 0, 1)
+    oi, oj, ok, wx, wy, wt = scheme.tables
+    nt, nx, ny = inadmissible.shape
+    n_base = len(car.control_set)
+    # the grid's cell size bounds how far a corner moves between shapely's poses: 0.3 mm
+    tol = 3e-4
+    nodes = np.argwhere(scheme.walls >= 0)
+    rng = np.random.default_rng(0)
+    seen = {"blocked": 0, "clear": 0, "ghost blocked": 0, "ghost clear": 0}
+    for q in rng.permutation(len(nodes))[:400]:
+        k, i, j = nodes[q]
+        state = np.array([grid.x[i], grid.y[j], grid.theta[k]])
+        ghost = inadmissible[k, i, j]
+        # a ghost none of whose steps counts stays an obstacle node
+        assert scheme.ghost[k, i, j] == (ghost and not scheme.blocked[scheme.walls[k, i, j], :-1].all())
+        for c in range(oi.shape[1]):
+            control = car.control_set[c % n_base]
+            t = STEPS[c // n_base] * scheme.tau
+            blocked = scheme.blocked[scheme.walls[k, i, j], c]
+            if ghost:
+                depth = GHOST_DEPTH * scheme.tau / 2.0
+                end = car.flow(state, control, t)
+                late = _dense_min_distance(problem, state, control, min(depth, t), t)
+                end_clear = shapely.distance(car.polygons_at(*end), problem.workspace.obstacle_union) > 0
+                if blocked:
+                    assert not end_clear or late <= tol, (state, control, t)
+                else:
+                    assert end_clear and late > 0, (state, control, t)
+                seen["ghost blocked" if blocked else "ghost clear"] += 1
+                continue
+            a0, b0 = i + oi[k, c], j + oj[k, c]
+            a1, b1 = a0 + (wx[k, c] > 0), b0 + (wy[k, c] > 0)
+            t0 = (k + ok[k, c]) % nt
+            t1 = (t0 + (wt[k, c] > 0)) % nt
+            if a0 < 0 or a1 >= nx or b0 < 0 or b1 >= ny:
+                continue
+            touches = inadmissible[np.ix_([t0, t1], [a0, a1], [b0, b1])].any()
+            if not touches:
+                assert not blocked
+                continue
+            least = _dense_min_distance(problem, state, control, 0.0, t)
+            if blocked:
+                assert least <= tol, (state, control, t, least)
+            else:
+                assert least > 0, (state, control, t)
+            seen["blocked" if blocked else "clear"] += 1
+    assert min(seen.values()) >= 20, seen

@@ -41,16 +41,22 @@ def test_ompl_paths_are_collision_free_and_no_shorter_than_free_space(parking):
     assert lower <= u <= 1.15 * found.length, (lower, u, found.length)
 
 
-def test_a_clear_free_path_is_the_exact_value_next_to_obstacles():
-    """A post 0.05 behind the parked car's rear bumper and a bar above: starts whose free-space
-    path keeps clear get exactly the Reeds-Shepp time, however near the obstacles are."""
+@pytest.fixture(scope="module")
+def post_and_bar():
+    """A post 0.05 behind the parked car's rear bumper and a bar above it."""
     car = Car()
-    goal = (0.5, 0.5, 0.0)
     post = ((0.36, 0.49), (0.38, 0.49), (0.38, 0.51), (0.36, 0.51))
     bar = ((0.3, 0.59), (0.7, 0.59), (0.7, 0.61), (0.3, 0.61))
     workspace = Workspace(obstacles=(post, bar))
-    problem = Problem(car, workspace, Goal(*goal))
-    vf = solve(car, Grid((101, 101, 72)), goal=goal, workspace=workspace, quiet=True)
+    problem = Problem(car, workspace, Goal(0.5, 0.5, 0.0))
+    return problem, solve(car, Grid((101, 101, 72)), goal=(0.5, 0.5, 0.0), workspace=workspace, quiet=True)
+
+
+def test_a_clear_free_path_is_the_exact_value_next_to_obstacles(post_and_bar):
+    """Starts whose free-space path keeps clear of the post and the bar get exactly the
+    Reeds-Shepp time, however near the obstacles are."""
+    problem, vf = post_and_bar
+    car, goal = problem.car, tuple(problem.goal.pose)
     rng = np.random.default_rng(0)
     clear, blocked = [], []
     while len(clear) < 40 or len(blocked) < 10:
@@ -68,3 +74,39 @@ def test_a_clear_free_path_is_the_exact_value_next_to_obstacles():
     # blocked: never below the free-space time (it only loses paths)
     for s, t in blocked[:10]:
         assert vf.time_to_go(*s) >= t * (1 - 1e-3)
+
+
+@pytest.mark.parametrize("start", [(0.1581, 0.7905, 0.2605), (0.0756, 0.7661, 1.8039)])
+def test_starts_whose_free_path_the_post_or_bar_blocks_are_near_ompls_best_path(post_and_bar, start):
+    """Where the free path is blocked the scheme alone decides, and the optimal path grazes the
+    post or the bar: within 3% of the shortest collision-free path OMPL finds (an upper bound on
+    the optimum; steps that graze an obstacle count, checked exactly), and never below the
+    free-space time."""
+    problem, vf = post_and_bar
+    start = np.array(start)
+    assert not problem.rows_clear(start, free_space_path(problem.car, start, problem.goal.pose))
+    found = best_path(problem, start, time_limit=2.0, seed=0)
+    u = vf.time_to_go(*start)
+    lower = float(free_space_time(problem.car, start, problem.goal.pose))
+    assert lower <= u <= 1.03 * found.length, (lower, u, found.length)
+
+
+def test_no_path_through_a_thin_wall():
+    """A wall 1 mm thick between the start and the goal: the rear axle (on the footprint's edge)
+    must go round one of its ends, so the time is at least the shortest way round for a point;
+    the values of the nodes inside the wall's shadow (ghosts included) must not leak through it."""
+    car = Car()
+    wall = ((-0.5, -0.0005), (0.5, -0.0005), (0.5, 0.0005), (-0.5, 0.0005))
+    workspace = Workspace(obstacles=(wall,))
+    goal = (0.0, 0.3, np.pi / 2)
+    vf = solve(car, Grid((81, 81, 48)), goal=goal, workspace=workspace, quiet=True)
+    rng = np.random.default_rng(1)
+    starts = np.stack([rng.uniform(-0.3, 0.3, 200), rng.uniform(-0.6, -0.1, 200), rng.uniform(-np.pi, np.pi, 200)], -1)
+    starts = starts[Problem(car, workspace, Goal(*goal)).admissible(*starts.T)]
+    rx, ry = car.rear_axle(*starts[:, :2].T, starts[:, 2])
+    gx, gy = car.rear_axle(goal[0], goal[1], goal[2])
+    # each end of the wall, as a point the rear axle passes
+    around = np.minimum(np.hypot(rx + 0.5, ry) + np.hypot(gx + 0.5, gy), np.hypot(rx - 0.5, ry) + np.hypot(gx - 0.5, gy))
+    u = vf.time_to_go(*starts.T)
+    assert np.isfinite(u).all() and len(u) > 150
+    assert (u >= around).all(), (u / around).min()
