@@ -11,8 +11,8 @@ Two regimes, as :class:`agents.expert.HJExpert` documents them:
   within two steps of the goal set also intermediate turning rates and the bang-bang controls at
   reduced speed (to end inside it).
 * **Elsewhere**: the lookahead minimiser on the value function, ``min_h [h c + u(flow(s, c,
-  h))]`` over ``h = tau, 2 tau, 3 tau`` while the motion stays clear (as the scheme's own steps
-  must), for each control ``c`` whose step is collision-free, with hysteresis against reversing on near-ties, and never the exact reverse of the previous
+  h))]`` over ``h = tau, 2 tau, 3 tau`` while each foot is clear, for each control ``c`` whose
+  step is collision-free, with hysteresis against reversing on near-ties, and never the exact reverse of the previous
   step (which would undo it and, the policy being deterministic, repeat forever).
 
 Every step considered is checked by the problem's collision rule (:mod:`planners.geometry`).
@@ -99,18 +99,17 @@ def _in_goal(x, y, theta, goal):
 
 
 @njit(cache=True)
-def _lookahead(x, y, theta, v, w, cost, u, grid, tau, clear0, speed, bounds, edges, footprint, radius, W, d, reach):
-    """``min_h [h cost + u(flow(s, c, h))]`` over the lookahead horizons while the motion stays
-    clear, as the scheme's own steps must (``>= REACHABLE`` where no foot is reachable).
-    ``clear0``: the pose's clearance; ``speed``: the body's under the control (see
-    :func:`_body_speed`): a motion is clear without a check while they prove it."""
+def _lookahead(x, y, theta, v, w, cost, u, grid, tau, clear0, speed, bounds, edges, footprint, radius, W, d):
+    """``min_h [h cost + u(flow(s, c, h))]`` over the lookahead horizons while each foot is
+    clear (``>= REACHABLE`` where no foot is reachable): a foot inside an obstacle would read the
+    ghosts' values (see :mod:`planners.semi_lagrangian`). ``clear0``: the pose's clearance;
+    ``speed``: the body's under the control (see :func:`_body_speed`): a foot is clear without a
+    check while they prove it."""
     best = np.inf
-    contact = np.inf if clear0 - speed * LOOKAHEAD_STEPS * tau > CONTACT else first_contact(
-        x, y, theta, v, w, LOOKAHEAD_STEPS * tau, bounds, edges, footprint, radius, W, d, reach)
     for n in range(1, LOOKAHEAD_STEPS + 1):
-        if n * tau >= contact:
-            break
         fx, fy, ft = flow_pose(x, y, theta, v, w, n * tau, W, d)
+        if clear0 - speed * n * tau <= CONTACT and clearance(fx, fy, ft, bounds, edges, footprint, radius) <= CONTACT:
+            break
         q = interpolate_point(u, grid[0], grid[1], grid[2], grid[3], grid[4], fx, fy, ft)
         if q < REACHABLE:
             best = min(best, n * tau * cost + q)
@@ -269,7 +268,7 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, u, grid, c
             continue
         clear[c] = True
         speed = _body_speed(v, w, rear_reach, W)
-        q_best[c] = _lookahead(x, y, theta, v, w, cost[c], u, grid, tau, clear0, speed, bounds, edges, footprint, radius, W, d, reach)
+        q_best[c] = _lookahead(x, y, theta, v, w, cost[c], u, grid, tau, clear0, speed, bounds, edges, footprint, radius, W, d)
     if not clear.any():
         return 0.0, 0.0  # every step collides: stand still
     best = int(np.argmin(q_best))

@@ -154,18 +154,19 @@ class ValueFunction:
     # -- controls ------------------------------------------------------------------------------
     def lookahead_values(self, x, y, theta) -> np.ndarray:
         """``min_h [h L_c + u(Phi_c(s, h))]`` over ``h = tau, 2 tau, 3 tau`` for every control
-        ``c`` (``L_c`` its running cost, 1 for time), a horizon counting only while the motion
-        stays clear (checked exactly, as the scheme's steps are), shape ``(..., n_controls)``."""
-        step = self.lookahead
+        ``c`` (``L_c`` its running cost, 1 for time), a horizon counting only while every foot
+        up to it is clear (one inside an obstacle would read the ghosts' values), shape
+        ``(..., n_controls)``."""
         states = np.stack(np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x, y, theta))), axis=-1)
         controls = self.car.control_set
-        contact = self.problem.first_contact(states[..., None, :], controls, LOOKAHEAD_STEPS * step)
-        best = np.full(contact.shape, np.inf)
+        best = np.full(states.shape[:-1] + (len(controls),), np.inf)
+        clear = np.ones(best.shape, dtype=bool)
         for n in range(1, LOOKAHEAD_STEPS + 1):
-            h = n * step
+            h = n * self.lookahead
             feet = self.car.flow(states[..., None, :], controls, h)
+            clear &= ~self.problem.collides(feet[..., 0], feet[..., 1], feet[..., 2])
             q = h * self.cost_rate + self.time_to_go(feet[..., 0], feet[..., 1], feet[..., 2], check_collision=False)
-            best = np.where(h < contact, np.minimum(best, q), best)
+            best = np.where(clear, np.minimum(best, q), best)
         return best
 
     def control(self, x, y, theta, method: str = "lookahead") -> np.ndarray:
