@@ -260,13 +260,15 @@ def wall_nodes(inadmissible, ghost, near, oi, oj, ok, wx, wy, wt):
 
 
 @njit(parallel=True, cache=True)
-def wall_steps(nodes, inadmissible, xg, yg, theta, controls, durations, oi, oj, ok, wx, wy, wt, depth,
+def wall_steps(nodes, inadmissible, xg, yg, theta, controls, durations, first, oi, oj, ok, wx, wy, wt, depth,
                bounds, edges, footprint, radius, W, d, reach):
     """``blocked[q, c]``: the scheme may not take step ``c`` (``controls[c]`` for
     ``durations[c]``) from node ``nodes[q]``; the last column: the node is a ghost. From an admissible node, a step whose foot's cell
     has an inadmissible corner is blocked if its motion collides (checked exactly, as the
     environment does, :func:`planners.geometry.first_contact`); steps whose cells are wholly
-    admissible are not checked. From a ghost (inadmissible), a step is blocked unless it ends
+    admissible are not checked, and from an admissible node only the first ``first`` steps are:
+    the others count as blocked (the short steps, which only factored nodes take: see
+    ``SemiLagrangian.factor``). From a ghost (inadmissible), a step is blocked unless it ends
     admissible and, run backwards from its end, stays clear for all but ``depth`` of it."""
     n = nodes.shape[0]
     nc = controls.shape[0]
@@ -279,7 +281,9 @@ def wall_steps(nodes, inadmissible, xg, yg, theta, controls, durations, oi, oj, 
         for c in range(nc):
             v, w, t = controls[c, 0], controls[c, 1], durations[c]
             if not ghost:
-                if _touches(inadmissible, i, j, k, c, oi, oj, ok, wx, wy, wt):
+                if c >= first:
+                    blocked[q, c] = True
+                elif _touches(inadmissible, i, j, k, c, oi, oj, ok, wx, wy, wt):
                     blocked[q, c] = first_contact(x, y, th, v, w, t, bounds, edges, footprint, radius, W, d, reach) < np.inf
                 continue
             ex, ey, et = flow_pose(x, y, th, v, w, t, W, d)
@@ -629,10 +633,11 @@ class SemiLagrangian:
         reach = [np.abs(o).max() + 1 for o in (ok, oi, oj)]  # how far a foot's cell reaches
         checked = wall_nodes(inadmissible, self.ghost, dilate(inadmissible, reach), *self.tables)
         self.walls = np.where(checked, np.cumsum(checked).reshape(checked.shape) - 1, -1).astype(np.int32)
-        controls = np.tile(car.control_set, (len(STEPS), 1))
-        durations = np.repeat(np.array(STEPS) * self.tau, self.n_base)
-        self.blocked = wall_steps(np.argwhere(checked).astype(np.int64), inadmissible, grid.x, grid.y, grid.theta, controls,
-                                  durations, *self.tables, GHOST_DEPTH * self.tau / tau_cells, *problem.geometry.motion_args)
+        self._wall_args = (inadmissible, grid.x, grid.y, grid.theta, np.tile(car.control_set, (len(STEPS), 1)),
+                           np.repeat(np.array(STEPS) * self.tau, self.n_base))
+        self._wall_tail = (*self.tables, GHOST_DEPTH * self.tau / tau_cells, *problem.geometry.motion_args)
+        # the full steps here; the short ones of the nodes factoring chooses, there
+        self.blocked = wall_steps(np.argwhere(checked).astype(np.int64), *self._wall_args, self.n_base, *self._wall_tail)
         # a ghost none of whose steps counts stays an obstacle node; the others start unreached
         # and take only times (see the kernel)
         live = np.zeros(self.ghost.shape, bool)
@@ -671,6 +676,11 @@ class SemiLagrangian:
         floor = u0[chosen] if problem.goal.is_point else np.zeros(int(chosen.sum()))
         self.corr = np.ascontiguousarray(np.concatenate([corr, floor[:, None]], axis=1))
         self.u0 = u0
+        # the short steps of the factored nodes beside walls (see wall_steps)
+        beside = np.argwhere((self.rows >= 0) & (self.walls >= 0) & ~self._wall_args[0]).astype(np.int64)
+        if len(beside):
+            rows = self.walls[beside[:, 0], beside[:, 1], beside[:, 2]]
+            self.blocked[rows] = wall_steps(beside, *self._wall_args, self.tables[0].shape[1], *self._wall_tail)
         return int(chosen.sum())
 
     def node_views(self) -> tuple[np.ndarray, np.ndarray]:

@@ -770,6 +770,7 @@ def test_steps_beside_obstacles_are_blocked_where_shapely_sees_them_collide():
     grid = Grid((41, 41, 24), (0.1, 0.9), (0.2, 0.9))  # the walls far outside it
     mask = problem.admissible_mask(grid)
     scheme = SemiLagrangian(problem, grid, mask, running_cost(car.control_set, 0.0), 2.0, True, 1, 1e-6, 1e6, 1e3)
+    scheme.factor(problem, np.inf)  # every node factored: the short steps checked too
     inadmissible = ~mask.transpose(2, 0, 1)
     oi, oj, ok, wx, wy, wt = scheme.tables
     nt, nx, ny = inadmissible.shape
