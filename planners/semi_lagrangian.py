@@ -263,11 +263,12 @@ def wall_nodes(inadmissible, ghost, near, oi, oj, ok, wx, wy, wt):
 def wall_steps(nodes, inadmissible, xg, yg, theta, controls, durations, first, oi, oj, ok, wx, wy, wt, depth,
                bounds, edges, footprint, radius, W, d, reach):
     """``blocked[q, c]``: the scheme may not take step ``c`` (``controls[c]`` for
-    ``durations[c]``) from node ``nodes[q]``; the last column: the node is a ghost. From an admissible node, a step whose foot's cell
-    has an inadmissible corner is blocked if its motion collides (checked exactly, as the
-    environment does, :func:`planners.geometry.first_contact`); steps whose cells are wholly
-    admissible are not checked, and from an admissible node only the first ``first`` steps are:
-    the others count as blocked (the short steps, which only factored nodes take: see
+    ``durations[c]``) from node ``nodes[q]``; the last column: the node is a ghost.
+
+    From an admissible node, a step whose foot's cell has an inadmissible corner is blocked if
+    its motion collides (checked exactly, as the environment does,
+    :func:`planners.geometry.first_contact`); steps whose cells are wholly admissible are not
+    checked, and only the first ``first`` steps are: the others count as blocked (the short steps, which only factored nodes take: see
     ``SemiLagrangian.factor``). From a ghost (inadmissible), a step is blocked unless it ends
     admissible and, run backwards from its end, stays clear for all but ``depth`` of it."""
     n = nodes.shape[0]
@@ -633,6 +634,7 @@ class SemiLagrangian:
         reach = [np.abs(o).max() + 1 for o in (ok, oi, oj)]  # how far a foot's cell reaches
         checked = wall_nodes(inadmissible, self.ghost, dilate(inadmissible, reach), *self.tables)
         self.walls = np.where(checked, np.cumsum(checked).reshape(checked.shape) - 1, -1).astype(np.int32)
+        self.inadmissible = inadmissible
         self._wall_args = (inadmissible, grid.x, grid.y, grid.theta, np.tile(car.control_set, (len(STEPS), 1)),
                            np.repeat(np.array(STEPS) * self.tau, self.n_base))
         self._wall_tail = (*self.tables, GHOST_DEPTH * self.tau / tau_cells, *problem.geometry.motion_args)
@@ -677,7 +679,7 @@ class SemiLagrangian:
         self.corr = np.ascontiguousarray(np.concatenate([corr, floor[:, None]], axis=1))
         self.u0 = u0
         # the short steps of the factored nodes beside walls (see wall_steps)
-        beside = np.argwhere((self.rows >= 0) & (self.walls >= 0) & ~self._wall_args[0]).astype(np.int64)
+        beside = np.argwhere((self.rows >= 0) & (self.walls >= 0) & ~self.inadmissible).astype(np.int64)
         if len(beside):
             rows = self.walls[beside[:, 0], beside[:, 1], beside[:, 2]]
             self.blocked[rows] = wall_steps(beside, *self._wall_args, self.tables[0].shape[1], *self._wall_tail)
