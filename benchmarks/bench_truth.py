@@ -2,13 +2,17 @@
 
 For each scenario: its named starts and ``--starts`` random admissible ones, and for each of
 them the free-space optimal time to the goal set (a lower bound, over a dense sample of the
-set) and the shortest collision-free Reeds-Shepp path of the rear axle that OMPL's AORRTC finds
-(an upper bound, each query in a process of its own, the path checked every millimetre after
-simplifying). Starts whose free-space path to the set is collision-free have an exact value: the
-lower bound; the others are where the scheme alone decides. Prints the machine and a table of
-``u / exact`` and ``u / upper`` (median / p90 / max), the least ``u / lower`` (below 1 the solver
-undercuts the free-space time, which cannot be), and the starts with ``u = inf`` although OMPL
-found a path.
+set) and the shortest collision-free path known (an upper bound): the shortest Reeds-Shepp path
+of the rear axle that OMPL's AORRTC finds (each query in a process of its own, the path checked
+every millimetre after simplifying), or the rollout of any version's value function where that
+is shorter, verified independently with shapely every millimetre of the footprint's motion
+(:func:`planners.truth.verified_time`). In tight spots the rollouts are often the shorter: OMPL's
+AORRTC finds paths slowly where a car must reverse several times. Starts whose free-space path
+to the set is collision-free have an exact value: the lower bound; the others are where the
+scheme alone decides. Prints the machine and a table of ``u / exact`` and ``u / best path``
+(median / p90 / max), the least ``u / lower`` (below 1 the solver undercuts the free-space
+time, which cannot be), the starts with ``u = inf`` although a path is known, and those whose
+``u`` exceeds the version's own verified rollout (there ``u`` is provably too high).
 
 The random starts are drawn without the solver, so ``--against DIR`` (another checkout, e.g.
 ``git worktree add DIR <commit>``) evaluates that version's solve on the same starts against the
@@ -38,7 +42,7 @@ import numpy as np
 from hjenv.maps import builtin_maps
 from planners import Car, Goal, Problem, Workspace, free_space_path, free_space_time
 from planners.atomic import atomic_write
-from planners.truth import best_path
+from planners.truth import best_path, verified_time
 
 POSITION_TOL, HEADING_TOL = 0.02, 0.1
 
@@ -126,6 +130,7 @@ sys.path.insert(0, sys.argv[1])
 from hjenv.maps import builtin_maps
 from planners import Car, Goal, Grid, Workspace, solve
 spec, shape = json.loads(sys.argv[2]), sys.argv[3]
+options = json.loads(sys.argv[5])
 if "map" in spec:
     sc = builtin_maps()[spec["map"]]
     goal, workspace = Goal(*sc.goals[0], *spec["goal_set"]), sc.workspace()
@@ -135,18 +140,23 @@ else:
     workspace = Workspace(obstacles=tuple(tuple(map(tuple, o)) for o in spec["obstacles"]))
     grid = Grid(tuple(int(v) for v in shape.split("x")) if shape != "-" else tuple(spec["shape"]))
 solve(Car(), Grid((21, 21, 8), grid.xlim, grid.ylim), goal=goal, workspace=workspace, quiet=True)  # compile
-vf = solve(Car(), grid, goal=goal, workspace=workspace, quiet=True)
+vf = solve(Car(), grid, goal=goal, workspace=workspace, quiet=True, **options)
 starts = np.load(sys.argv[4])
-print(json.dumps({"grid": "x".join(map(str, grid.shape)), "seconds": vf.info.seconds, "u": vf.time_to_go(*starts.T).tolist()}))
+paths = []
+for s in starts:
+    ro = vf.rollout(s)  # the solver's own policy: a path to verify, not a truth
+    paths.append({"states": ro.states.tolist(), "controls": ro.controls.tolist(), "times": ro.times.tolist()} if ro.reached else None)
+print(json.dumps({"grid": "x".join(map(str, grid.shape)), "seconds": vf.info.seconds, "u": vf.time_to_go(*starts.T).tolist(), "paths": paths}))
 """
 
 
-def solve_at(root: str, name: str, shape: str, starts: np.ndarray) -> dict:
-    """The time-to-go at ``starts`` of the checkout at ``root``, solved in a fresh process."""
+def solve_at(root: str, name: str, shape: str, starts: np.ndarray, options: dict | None = None) -> dict:
+    """The time-to-go at ``starts`` of the checkout at ``root``, solved in a fresh process with
+    ``options`` (keyword arguments of ``solve``)."""
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "starts.npy")
         np.save(path, starts)
-        out = subprocess.run([sys.executable, "-c", SOLVE, root, json.dumps(scene_spec(name)), shape, path],
+        out = subprocess.run([sys.executable, "-c", SOLVE, root, json.dumps(scene_spec(name)), shape, path, json.dumps(options or {})],
                              cwd=os.path.dirname(root), capture_output=True, text=True)
     if out.returncode:
         raise RuntimeError(f"the solve with {root} failed:\n{out.stderr[-2000:]}")
@@ -160,18 +170,19 @@ def summary(ratios) -> str:
     return f"{np.median(r):.3f} / {np.percentile(r, 90):.3f} / {r.max():.3f}"
 
 
-def row(name: str, version: str, result: dict, rows: list[dict]) -> str:
+def row(name: str, version: str, result: dict, rows: list[dict], best: np.ndarray, own: np.ndarray) -> str:
+    """One version's line: ``best`` is the shortest path known from each start (OMPL's, every
+    version's verified rollout), ``own`` this version's verified rollout times."""
     u = np.array(result["u"])
     lower = np.array([r["lower"] for r in rows])
     clear = np.array([r["clear"] for r in rows])
-    upper = np.array([np.inf if r["upper"] is None else r["upper"] for r in rows])
-    found = ~clear & np.isfinite(upper)
+    found = ~clear & np.isfinite(best)
     finite = np.isfinite(u)
-    unreached = int((found & ~finite).sum())
     least = np.min(u[finite] / lower[finite]) if finite.any() else np.nan
+    above = int((found & finite & (u > 1.005 * own)).sum())
     return (f"| {name} | {version} | {result['grid']} | {result['seconds']:.1f} | {clear.sum()} / {(~clear).sum()} | "
-            f"{summary(u[clear & finite] / lower[clear & finite])} | {summary(u[found & finite] / upper[found & finite])} | "
-            f"{least:.3f} | {unreached} | {int((~clear & ~np.isfinite(upper)).sum())} |")
+            f"{summary(u[clear & finite] / lower[clear & finite])} | {summary(u[found & finite] / best[found & finite])} | "
+            f"{least:.3f} | {int((found & ~finite).sum())} | {above} | {int((~clear & ~np.isfinite(best)).sum())} |")
 
 
 def main(argv=None) -> None:
@@ -183,6 +194,8 @@ def main(argv=None) -> None:
     parser.add_argument("--quick", action="store_true", help="81x81x48 grids, 5 starts, 1 s queries")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--against", help="another checkout of this project, solved on the same starts")
+    parser.add_argument("--factor-horizon", type=float, default=None,
+                        help="solve's factor_horizon for this checkout (default: solve's own)")
     parser.add_argument("--truth-cache", type=Path, default=Path("runs/truth-cache.json"))
     args = parser.parse_args(argv)
     if args.quick:
@@ -194,17 +207,33 @@ def main(argv=None) -> None:
           f"threads {numba.get_num_threads()}, {time.strftime('%Y-%m-%d %H:%M')}")
     print(f"the maps' goal sets ({POSITION_TOL}, {HEADING_TOL}), post_and_bar's point goal; OMPL AORRTC {args.time_limit:g} s per query, seed {args.seed}; "
           "ratios median / p90 / max")
-    print("u / exact: starts with a clear free path; u / upper: blocked starts against OMPL's best path; "
-          "least u / lower: against the free-space time (never below 1); u = inf: blocked starts OMPL found a path from\n")
-    print("| scenario | version | grid | solve s | starts clear / blocked | u / exact | u / upper | least u / lower | u = inf | no path found |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("u / exact: starts with a clear free path; u / best path: blocked starts against the shortest verified path known "
+          "(OMPL's or a version's rollout); least u / lower: against the free-space time (never below 1); "
+          "u = inf: blocked starts with a known path; u > own path: blocked starts whose u exceeds the version's own "
+          "verified rollout by more than 0.5% (u is too high there)\n")
+    print("| scenario | version | grid | solve s | starts clear / blocked | u / exact | u / best path | least u / lower | u = inf | u > own path | no path found |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    notes = []
     for name in args.scenarios:
         rows = truth(name, args.starts, args.time_limit, args.seed, cache)
         with atomic_write(args.truth_cache) as f:
             f.write(json.dumps(cache).encode())
+        problem = scenario_problem(name)[0]
         starts = np.array([r["start"] for r in rows])
+        results = {}
         for version, root in versions.items():
-            print(row(name, version, solve_at(root, name, args.grid or "-", starts), rows), flush=True)
+            options = {"factor_horizon": args.factor_horizon} if root == here and args.factor_horizon is not None else {}
+            results[version] = solve_at(root, name, args.grid or "-", starts, options)
+        own = {v: np.array([np.inf if p is None else verified_time(problem, p["states"], p["controls"], p["times"]) for p in r["paths"]])
+               for v, r in results.items()}
+        ompl = np.array([np.inf if r["upper"] is None else r["upper"] for r in rows])
+        best = np.minimum(ompl, np.min(list(own.values()), axis=0))
+        blocked = ~np.array([r["clear"] for r in rows])
+        notes.append(f"{name}: a rollout beat OMPL's path at {int((blocked & (best < ompl)).sum())} of {int(blocked.sum())} blocked starts")
+        for version, result in results.items():
+            print(row(name, version, result, rows, best, own[version]), flush=True)
+    print()
+    print("\n".join(notes))
 
 
 if __name__ == "__main__":

@@ -6,7 +6,9 @@ motion of the box car at unit speed, so its length bounds the optimal time from 
 free-space time bounds it from below. Each query runs in a process of its own that is killed
 past its time (OMPL's AORRTC can overrun its limit), the found path is simplified, and then
 checked again every ``check_step`` (1 mm) of OMPL's own interpolation with the footprint.
-Needs the ``ompl`` package (``pip install hjcar[test]``).
+Needs the ``ompl`` package (``pip install hjcar[test]``). :func:`verified_time` checks any
+other trajectory (the solver's own rollouts, say) the same way with shapely alone, so that a
+path the planners miss still bounds the time-to-go.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import multiprocessing as mp
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 
 from .geometry import CONTACT, clearance
 from .goal import Goal
@@ -136,3 +139,36 @@ def best_path(problem: Problem, start, time_limit: float = 2.0, planner: str = "
     if np.isfinite(length) and (problem.collides(states[:, 0], states[:, 1], states[:, 2]).any()):
         length, states = math.inf, np.zeros((0, 3))
     return PlannedPath(length=length, states=states, planner=planner)
+
+
+def verified_time(problem: Problem, states, controls, times, step: float = 0.001) -> float:
+    """The duration of a trajectory (``states[n]`` at ``times[n]``, ``controls[n]`` from then on,
+    as in a :class:`~planners.value_function.Rollout`) if it is a collision-free motion into the
+    goal set, ``inf`` otherwise: an upper bound on the time-to-go from ``states[0]`` checked
+    independently of the solver's collision rule. Each piece is re-integrated from its state so
+    that no point of the footprint moves more than ``step`` between checks, must end on the next
+    state, and every footprint is tested against the walls and obstacles with shapely."""
+    car = problem.car
+    states, controls, times = (np.asarray(a, dtype=float) for a in (states, controls, times))
+    x0, x1, y0, y1 = problem.workspace.bounds
+    outside = shapely.Polygon([(x0 - 1, y0 - 1), (x1 + 1, y0 - 1), (x1 + 1, y1 + 1), (x0 - 1, y1 + 1)],
+                              [[(x0, y0), (x1, y0), (x1, y1), (x0, y1)]])
+    things = shapely.union_all([outside, problem.workspace.obstacle_union])
+    if shapely.intersects(car.polygons_at(*states[0]), things):
+        return math.inf
+    for n in range(len(controls)):
+        duration = times[n + 1] - times[n]
+        v, w = controls[n]
+        m = max(1, int(np.ceil((abs(v) + abs(w) * car.W * car.reach) * duration / step)))
+        fine = car.flow(states[n], controls[n], duration * np.arange(1, m + 1) / m)
+        gap = fine[-1] - states[n + 1]
+        gap[2] = (gap[2] + np.pi) % (2 * np.pi) - np.pi
+        if np.abs(gap).max() > 1e-9 or shapely.intersects(car.polygons_at(*fine.T), things).any():
+            return math.inf
+    goal, end = problem.goal, states[-1]
+    if goal.is_point:  # the exact free-space path ends on the pose, up to rounding
+        miss = end - goal.pose
+        inside = np.hypot(*miss[:2]) < 1e-9 and abs((miss[2] + np.pi) % (2 * np.pi) - np.pi) < 1e-9
+    else:
+        inside = bool(goal.contains(float(end[0]), float(end[1]), float(end[2])))
+    return float(times[-1]) if inside else math.inf

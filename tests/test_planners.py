@@ -579,7 +579,7 @@ def test_seeding_skips_only_the_targets_and_nodes_the_exact_test_would_reject():
     from numba import njit
 
     from hjenv.maps import load_map
-    from planners.seeding import SET_HORIZON, SET_RING, SET_SHRINK, free_path_time, seed_clear_paths
+    from planners.seeding import SET_RING, SET_SHRINK, free_path_time, seed_clear_paths
 
     @njit
     def plain(u, fixed, xg, yg, theta, targets, horizon, exact, dubins, bounds, edges, footprint, radius, W, d, reach):
@@ -604,7 +604,7 @@ def test_seeding_skips_only_the_targets_and_nodes_the_exact_test_would_reject():
     grid = sc.grid((61, 61, 48))
     mask = problem.admissible_mask(grid).transpose(2, 0, 1)
     args = problem.geometry.motion_args
-    for targets, horizon in ((goal.samples(n_ring=SET_RING, shrink=SET_SHRINK), SET_HORIZON), (goal.pose[None, :], 0.5)):
+    for targets, horizon in ((goal.samples(n_ring=SET_RING, shrink=SET_SHRINK), 0.5), (goal.pose[None, :], 0.5)):
         results = []
         for search in (seed_clear_paths, plain):
             u, fixed = np.where(mask, 1e6, np.inf), ~mask

@@ -6,7 +6,7 @@ import pytest
 import shapely
 
 from planners import Car, Goal, Grid, Problem, Workspace, free_space_path, free_space_time, solve
-from planners.truth import best_path
+from planners.truth import best_path, verified_time
 
 pytest.importorskip("ompl")
 
@@ -74,6 +74,26 @@ def test_a_clear_free_path_is_the_exact_value_next_to_obstacles(post_and_bar):
     # blocked: never below the free-space time (it only loses paths)
     for s, t in blocked[:10]:
         assert vf.time_to_go(*s) >= t * (1 - 1e-3)
+
+
+def test_verified_time_accepts_a_clear_path_into_the_goal_and_nothing_else(post_and_bar):
+    """The independent check of a trajectory: the solver's rollout beside the post is accepted
+    at its duration; the same trajectory is rejected once an obstacle lies on it, when a state
+    does not follow from the one before, or when it stops short of the goal."""
+    problem, vf = post_and_bar
+    start = np.array([0.1581, 0.7905, 0.2605])
+    ro = vf.rollout(start)
+    assert ro.reached and not ro.collided
+    assert verified_time(problem, ro.states, ro.controls, ro.times) == pytest.approx(ro.time, abs=1e-12)
+    # a small block on the path at its middle state, missing the walls' edge
+    x, y, _ = ro.states[len(ro.states) // 2]
+    block = ((x - 0.005, y - 0.005), (x + 0.005, y - 0.005), (x + 0.005, y + 0.005), (x - 0.005, y + 0.005))
+    blocked = Problem(problem.car, Workspace(obstacles=problem.workspace.obstacles + (block,)), problem.goal)
+    assert verified_time(blocked, ro.states, ro.controls, ro.times) == np.inf
+    moved = ro.states.copy()
+    moved[len(moved) // 2, 0] += 1e-6
+    assert verified_time(problem, moved, ro.controls, ro.times) == np.inf
+    assert verified_time(problem, ro.states[:-1], ro.controls[:-1], ro.times[:-1]) == np.inf
 
 
 @pytest.mark.parametrize("start", [(0.1581, 0.7905, 0.2605), (0.0756, 0.7661, 1.8039)])
