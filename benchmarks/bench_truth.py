@@ -22,6 +22,7 @@ same OMPL paths, in a fresh process, row beside row. OMPL's answers are kept in 
     python benchmarks/bench_truth.py                      # every built-in map and post_and_bar, 50 random starts
     python benchmarks/bench_truth.py --quick              # small grids, few starts, short queries
     python benchmarks/bench_truth.py --scenarios parallel_parking --against ../main-before
+    python benchmarks/bench_truth.py --scenarios narrow_spot --option factor_horizon=0.6 --against .   # a solve option
 """
 
 from __future__ import annotations
@@ -163,6 +164,20 @@ def solve_at(root: str, name: str, shape: str, starts: np.ndarray, options: dict
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def solve_options(pairs: list[str]) -> dict:
+    """``["factor_horizon=0.6", ...]`` as keyword arguments of ``solve``."""
+    options = {}
+    for pair in pairs:
+        name, sep, value = pair.partition("=")
+        if not sep or not name.isidentifier():
+            raise SystemExit(f"--option must be NAME=VALUE with VALUE in JSON, got {pair!r}")
+        try:
+            options[name] = json.loads(value)
+        except json.JSONDecodeError as err:
+            raise SystemExit(f"--option {name}: {value!r} is not JSON ({err})") from None
+    return options
+
+
 def summary(ratios) -> str:
     if not len(ratios):
         return "-"
@@ -194,8 +209,8 @@ def main(argv=None) -> None:
     parser.add_argument("--quick", action="store_true", help="81x81x48 grids, 5 starts, 1 s queries")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--against", help="another checkout of this project, solved on the same starts")
-    parser.add_argument("--factor-horizon", type=float, default=None,
-                        help="solve's factor_horizon for this checkout (default: solve's own)")
+    parser.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
+                        help="a keyword argument of solve for this checkout (VALUE in JSON), e.g. factor_horizon=0.6; repeatable")
     parser.add_argument("--truth-cache", type=Path, default=Path("runs/truth-cache.json"))
     args = parser.parse_args(argv)
     if args.quick:
@@ -222,7 +237,7 @@ def main(argv=None) -> None:
         starts = np.array([r["start"] for r in rows])
         results = {}
         for version, root in versions.items():
-            options = {"factor_horizon": args.factor_horizon} if root == here and args.factor_horizon is not None else {}
+            options = solve_options(args.option) if version == "this" else {}
             results[version] = solve_at(root, name, args.grid or "-", starts, options)
         own = {v: np.array([np.inf if p is None else verified_time(problem, p["states"], p["controls"], p["times"]) for p in r["paths"]])
                for v, r in results.items()}

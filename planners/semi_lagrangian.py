@@ -1,8 +1,8 @@
 """The semi-Lagrangian scheme: ``u(s) = min_c [tau L_c + I[u](Phi_c(s, tau))]``.
 
 ``Phi_c`` is the exact flow of control ``c`` (arcs, lines, turning in place), ``I`` trilinear
-interpolation, ``tau`` the time in which the fastest control moves ``tau_cells`` cells and
-``L_c`` the running cost. Monotone Gauss-Seidel passes, periodic in theta, in parallel over
+interpolation, ``tau`` the time in which control ``c`` moves the rear axle or the heading
+``tau_cells`` cells (see :func:`step_times`) and ``L_c`` the running cost. Monotone Gauss-Seidel passes, periodic in theta, in parallel over
 contiguous heading chunks (each reading its neighbour's edge slice as the neighbour writes it),
 min with the previous value: from a start above the solution every order and interleaving
 converges to the same values.
@@ -43,9 +43,11 @@ from .reeds_shepp import N_CANDIDATES, free_time_bound, rear_axle_spread, reeds_
 from .seeding import SET_RING, SET_SHRINK
 
 MIN_ADMISSIBLE_WEIGHT = 0.5  # feet next to walls, see _interpolate_admissible
-# A ghost's step counts if it leaves the obstacle within this many cells' travel of the fastest
-# control (a ghost lies within a cell of an admissible node in each direction) and is clear
-# from then on: deeper, it would cross the obstacle rather than leave it.
+# A ghost's step counts if it leaves the obstacle within this many cells' travel of the driving
+# controls (a ghost lies within a cell of an admissible node in each direction) and is clear
+# from then on: deeper, it would cross the obstacle rather than leave it. (The same depth in
+# heading cells for turning in place, a longer step: the narrow spot's worst start 1.084 ->
+# 1.12 of the best path known.)
 GHOST_DEPTH = 1.5
 # Steps (fractions of tau) tried at factored nodes: an optimal path that reverses or switches
 # within tau of a node follows no single control for a whole step, and a full step alone then
@@ -570,14 +572,27 @@ def sweep_orders(grid: Grid, n: int, aligned: bool = True) -> tuple[np.ndarray, 
     return si, sj, sk
 
 
-def feet(car, grid: Grid, tau: float):
-    """Where each control's characteristic from a node of each heading slice ends after ``tau``:
-    node offsets ``oi, oj, ok`` and cell fractions ``wx, wy, wt``, each ``(nt, n_controls)``. The
-    exact flow is translation invariant, so these depend on the slice and the control only."""
+def step_times(car, grid: Grid, tau_cells: float) -> np.ndarray:
+    """Each control's step: the time in which it moves the rear axle or the heading
+    ``tau_cells`` cells, whichever it moves more of. Driving, that is the rear axle's cells;
+    turning in place, the heading's, which at a fine spacing in x and y is several times as long:
+    with the driving step a turn in place would cover a fraction of a heading cell per step and
+    pile up the interpolation's error in theta wherever the car turns on the spot (in tight
+    spaces, most of a manoeuvre)."""
+    dx, dy, dt = grid.spacing
+    v, w = np.abs(car.control_set[:, 0]), np.abs(car.control_set[:, 1])
+    return tau_cells / np.maximum(v / min(dx, dy), w * car.W / dt)
+
+
+def feet(car, grid: Grid, times):
+    """Where each control's characteristic from a node of each heading slice ends after its step
+    ``times`` (per control, or one for all): node offsets ``oi, oj, ok`` and cell fractions
+    ``wx, wy, wt``, each ``(nt, n_controls)``. The exact flow is translation invariant, so these
+    depend on the slice and the control only."""
     dx, dy, dt = grid.spacing
     nt = grid.shape[2]
     states = np.stack([np.zeros(nt), np.zeros(nt), grid.theta], axis=-1)
-    ends = car.flow(states[:, None, :], car.control_set[None, :, :], tau)  # (nt, nc, 3)
+    ends = car.flow(states[:, None, :], car.control_set[None, :, :], np.broadcast_to(times, len(car.control_set))[None, :])  # (nt, nc, 3)
     fi = ends[..., 0] / dx
     fj = ends[..., 1] / dy
     fk = (ends[..., 2] - grid.theta[:, None]) / dt
@@ -615,11 +630,12 @@ class SemiLagrangian:
         car = problem.car
         dx, dy, dt = grid.spacing
         self.grid = grid
-        self.tau = tau_cells / max(1.0 / min(dx, dy), car.W / dt)
+        steps = step_times(car, grid, tau_cells)
+        self.tau = float(steps.min())  # the driving controls' step
         # Every step of STEPS for each control: factored nodes try all of them, the others the
         # full step alone (the first n_base columns).
-        self.cost = np.concatenate([f * self.tau * cost_rate for f in STEPS])
-        parts = [feet(car, grid, f * self.tau) for f in STEPS]
+        self.cost = np.concatenate([f * steps * cost_rate for f in STEPS])
+        parts = [feet(car, grid, f * steps) for f in STEPS]
         self.tables = tuple(np.ascontiguousarray(np.concatenate([p[q] for p in parts], axis=1)) for q in range(6))
         self.n_base = len(car.control_set)
         self.aligned = aligned
@@ -636,7 +652,7 @@ class SemiLagrangian:
         self.walls = np.where(checked, np.cumsum(checked).reshape(checked.shape) - 1, -1).astype(np.int32)
         self.inadmissible = inadmissible
         self._wall_args = (inadmissible, grid.x, grid.y, grid.theta, np.tile(car.control_set, (len(STEPS), 1)),
-                           np.repeat(np.array(STEPS) * self.tau, self.n_base))
+                           np.concatenate([f * steps for f in STEPS]))
         self._wall_tail = (*self.tables, GHOST_DEPTH * self.tau / tau_cells, *problem.geometry.motion_args)
         # the full steps here; the short ones of the nodes factoring chooses, there
         self.blocked = wall_steps(np.argwhere(checked).astype(np.int64), *self._wall_args, self.n_base, *self._wall_tail)

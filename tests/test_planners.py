@@ -357,7 +357,7 @@ def test_thin_stencil_resweeps_agree_and_leave_fewer_large_values(car, monkeypat
     resweep = solve(car, grid, goal=scenario.goals[0], workspace=workspace, quiet=True)
     thin = scheme_module.thin_stencil_nodes(
         ~Problem(car, workspace, resweep.goal).admissible_mask(grid).transpose(2, 0, 1),
-        *scheme_module.feet(car, grid, resweep.info.tau),
+        *scheme_module.feet(car, grid, scheme_module.step_times(car, grid, resweep.info.extra["tau_cells"])),
     )
     assert thin.sum() > 0  # the kerb and the parked cars give some, at the solver's own step
     monkeypatch.setattr(scheme_module, "THIN_REPEATS", 0)
@@ -754,6 +754,28 @@ def _dense_min_distance(problem, state, control, t0, t1, n=200):
     return shapely.distance(problem.car.polygons_at(*poses.T), problem.workspace.obstacle_union).min()
 
 
+def test_each_control_steps_two_cells_of_the_rear_axle_or_the_heading():
+    """step_times: driving, the rear axle moves tau_cells cells of the finer of x and y (or the
+    heading that many heading cells, where that is more); turning in place, the heading moves
+    tau_cells heading cells and the rear axle stays put."""
+    from planners.semi_lagrangian import step_times
+
+    car = Car()
+    for grid in (Grid((101, 101, 72)), Grid((121, 114, 96), (-0.25, 0.25), (-0.2, 0.25)), Grid((41, 41, 96))):
+        dx, dy, dt = grid.spacing
+        times = step_times(car, grid, 2.0)
+        start = np.array([0.0, 0.0, 0.3])
+        for (v, w), t in zip(car.control_set, times):
+            path = car.flow(start, (v, w), np.linspace(0.0, t, 2001))
+            rx, ry = car.rear_axle(*path.T)
+            axle = np.hypot(np.diff(rx), np.diff(ry)).sum()  # the rear axle's path length
+            end = path[-1]
+            turn = abs(end[2] - start[2])
+            assert max(axle / min(dx, dy), turn / dt) == pytest.approx(2.0, rel=1e-6), (v, w, grid.shape)
+            if v == 0:
+                assert axle == pytest.approx(0.0, abs=1e-12) and turn == pytest.approx(2 * dt, rel=1e-9)
+
+
 def test_steps_beside_obstacles_are_blocked_where_shapely_sees_them_collide():
     """The scheme's steps next to obstacles (``semi_lagrangian.wall_steps``) against shapely on
     200 poses of each motion: from an admissible node, a step whose foot's cell has an
@@ -761,7 +783,7 @@ def test_steps_beside_obstacles_are_blocked_where_shapely_sees_them_collide():
     sharing a cell with an admissible one), a step counts only if it ends clear and is clear for
     all but ``GHOST_DEPTH`` cells of its travel."""
     from planners.car import running_cost
-    from planners.semi_lagrangian import GHOST_DEPTH, STEPS, SemiLagrangian
+    from planners.semi_lagrangian import GHOST_DEPTH, STEPS, SemiLagrangian, step_times
 
     car = Car()
     post = ((0.36, 0.49), (0.38, 0.49), (0.38, 0.51), (0.36, 0.51))
@@ -788,7 +810,7 @@ def test_steps_beside_obstacles_are_blocked_where_shapely_sees_them_collide():
         assert scheme.ghost[k, i, j] == (ghost and not scheme.blocked[scheme.walls[k, i, j], :-1].all())
         for c in range(oi.shape[1]):
             control = car.control_set[c % n_base]
-            t = STEPS[c // n_base] * scheme.tau
+            t = STEPS[c // n_base] * step_times(car, grid, 2.0)[c % n_base]
             blocked = scheme.blocked[scheme.walls[k, i, j], c]
             if ghost:
                 depth = GHOST_DEPTH * scheme.tau / 2.0
