@@ -2,10 +2,10 @@
 
 ``Phi_c`` is the exact flow of control ``c`` (arcs, lines, turning in place), ``I`` trilinear
 interpolation, ``tau`` the time in which control ``c`` moves the rear axle or the heading
-``tau_cells`` cells (see :func:`step_times`) and ``L_c`` the running cost. Monotone Gauss-Seidel passes, periodic in theta, in parallel over
-contiguous heading chunks (each reading its neighbour's edge slice as the neighbour writes it),
-min with the previous value: from a start above the solution every order and interleaving
-converges to the same values.
+``tau_cells`` cells (see :func:`step_times`) and ``L_c`` the running cost. Monotone
+Gauss-Seidel passes, periodic in theta, in parallel over contiguous heading chunks (each reading
+its neighbour's edge slice as the neighbour writes it), min with the previous value: from a
+start above the solution every order and interleaving converges to the same values.
 
 Near the goal (free-space time ``u0`` at most ``factor_horizon``) the scheme is factored: it
 interpolates ``u - u0`` rather than ``u``, with ``u0`` exact at each foot, and tries steps of a
@@ -628,7 +628,6 @@ class SemiLagrangian:
     def __init__(self, problem, grid: Grid, mask: np.ndarray, cost_rate: np.ndarray, tau_cells: float,
                  aligned: bool, threads: int, tol: float, large: float, unreachable: float):
         car = problem.car
-        dx, dy, dt = grid.spacing
         self.grid = grid
         steps = step_times(car, grid, tau_cells)
         self.tau = float(steps.min())  # the driving controls' step

@@ -150,7 +150,7 @@ def verified_time(problem: Problem, states, controls, times, step: float = 0.001
     state, and every footprint is tested against the walls and obstacles with shapely."""
     car = problem.car
     states, controls, times = (np.asarray(a, dtype=float) for a in (states, controls, times))
-    x0, x1, y0, y1 = problem.workspace.bounds
+    x0, x1, y0, y1 = problem.workspace.inner_bounds  # the walls and obstacles with the margin
     outside = shapely.Polygon([(x0 - 1, y0 - 1), (x1 + 1, y0 - 1), (x1 + 1, y1 + 1), (x0 - 1, y1 + 1)],
                               [[(x0, y0), (x1, y0), (x1, y1), (x0, y1)]])
     things = shapely.union_all([outside, problem.workspace.obstacle_union])
