@@ -7,7 +7,8 @@ of the rear axle that OMPL's AORRTC finds (each query in a process of its own, t
 every millimetre after simplifying), or the rollout of any version's value function where that
 is shorter, verified independently with shapely every millimetre of the footprint's motion
 (:func:`planners.truth.verified_time`). In tight spots the rollouts are often the shorter: OMPL's
-AORRTC finds paths slowly where a car must reverse several times. Starts whose free-space path
+AORRTC finds paths slowly where a car must reverse several times, and its Reeds-Shepp paths
+never turn on the spot, which the car can. Starts whose free-space path
 to the set is collision-free have an exact value: the lower bound; the others are where the
 scheme alone decides. Prints the machine and a table of ``u / exact`` and ``u / best path``
 (median / p90 / max), the least ``u / lower`` (below 1 the solver undercuts the free-space

@@ -114,3 +114,27 @@ def test_probe_critic_script_runs_tiny():
     stop = next(line for line in out.splitlines() if "Q(s, stop)" in line)
     assert float(stop.split()[-1]) == pytest.approx(-100.0)  # -1 / (1 - 0.99): the true value of stopping
     assert "ranks stopping above the expert's action" in out
+
+
+@pytest.mark.slow
+def test_truth_script_runs_tiny_and_checks_its_rollouts(tmp_path):
+    """bench_truth on one scene in its quick mode: a row per version on the quick grid, OMPL's
+    answers cached per start, the rollouts set against OMPL's paths; a bad option is a usage
+    error."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    pytest.importorskip("ompl")
+    script = Path(__file__).parents[1] / "benchmarks" / "bench_truth.py"
+    root = Path(__file__).parents[1]
+    args = [sys.executable, str(script), "--scenarios", "post_and_bar", "--quick", "--starts", "2", "--against", str(root),
+            "--truth-cache", str(tmp_path / "cache.json"), "--option", "tau_cells=2.0"]
+    out = subprocess.run(args, capture_output=True, text=True, timeout=600, check=True, cwd=tmp_path).stdout
+    rows = [line for line in out.splitlines() if line.startswith("| post_and_bar |")]
+    assert len(rows) == 2 and rows[0].split("|")[3].strip() == "81x81x48"
+    assert "post_and_bar: a rollout beat OMPL's path at" in out
+    cache = json.loads((tmp_path / "cache.json").read_text())
+    assert len(cache) == 5  # --quick's random starts (post_and_bar has no named ones)
+    bad = subprocess.run(args[:-1] + ["tau_cells"], capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert bad.returncode != 0 and "--option must be NAME=VALUE" in bad.stderr
