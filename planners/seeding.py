@@ -18,7 +18,8 @@ from .reeds_shepp import (DUBINS_WORDS, N_CANDIDATES, RS_WORDS, dubins_path, fre
                           reeds_shepp_candidate, reeds_shepp_runner_up, relative_pose, segment_control)
 
 # A goal set is seeded from the quickest clear path to any of these poses (an upper bound within
-# the sampling).
+# the sampling), kept fixed within SET_HORIZON of them.
+SET_HORIZON = 0.2
 SET_RING = 8  # sampled positions on the edge of the set, each at the least, middle and greatest heading
 SET_SHRINK = 0.999  # the samples lie just inside the set
 # Poses sampled on a path before its exact check: one that collides proves the path blocked, at
@@ -179,7 +180,8 @@ def seed_clear_paths(u, fixed, xg, yg, theta, targets, horizon, exact, dubins, b
 def initial_values(problem, grid, mask: np.ndarray, u: np.ndarray, fixed: np.ndarray, horizon: float) -> int:
     """Zero on the target set, and the exact free-space time wherever it is proven (a
     collision-free free-space path, of at most ``horizon``); for a target set the least such
-    time to its sampled poses (centre and ring, at three headings), kept fixed too.
+    time to its sampled poses (centre and ring, at three headings), kept fixed within
+    ``SET_HORIZON`` and an upper bound for the scheme to improve on beyond.
 
     ``u`` and ``fixed`` are laid out ``(theta, x, y)`` (views of either scheme's arrays),
     ``mask`` ``(x, y, theta)``. Returns the number of nodes seeded from a free-space path.
@@ -191,13 +193,19 @@ def initial_values(problem, grid, mask: np.ndarray, u: np.ndarray, fixed: np.nda
     fixed[target] = True
     seeded = 0
     if horizon > 0:
-        # For a set, its sampled poses, the nearest clear one kept fixed (an upper bound within
-        # the sampling, 0.3% on the maps' clear starts): a time to the centre alone, left for the
-        # scheme to improve, stayed 4.5% high at the parking slot's start; and near the set the
-        # feet between its nodes (zero) and those outside would interpolate across its edge.
-        targets = goal.pose[None, :] if goal.is_point else goal.samples(n_ring=SET_RING, shrink=SET_SHRINK)
-        seeded = int(seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, np.ascontiguousarray(targets), float(horizon), True,
-                                      car.controls == "dubins", *problem.geometry.motion_args))
+        args = (car.controls == "dubins", *problem.geometry.motion_args)
+        if goal.is_point:
+            seeded = int(seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, goal.pose[None, :], float(horizon), True, *args))
+        else:
+            # A set: the quickest clear path to any of its sampled poses, an upper bound (0.3% on
+            # the maps' (0.02, 0.1) sets; looser for wide ones, whose headings the samples do
+            # not cover), kept fixed within SET_HORIZON: the feet between the set's nodes (zero)
+            # and those outside would interpolate across its edge. Beyond, a start the scheme
+            # may improve on: the time to the centre alone left the parking slot's start 4.5%
+            # high, the sampled poses 0.3%.
+            targets = np.ascontiguousarray(goal.samples(n_ring=SET_RING, shrink=SET_SHRINK))
+            seeded = int(seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, targets, min(float(horizon), SET_HORIZON), True, *args))
+            seeded += int(seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, targets, float(horizon), False, *args))
     if not (u < 1e3).any():
         # A point goal between nodes and nothing seeded: zero at its nearest node, as the paper does.
         i, j, k = grid.nearest(goal.x, goal.y, goal.theta)
