@@ -135,12 +135,13 @@ def free_path_time(x, y, theta, gx, gy, gtheta, dubins, horizon, bounds, edges, 
 
 
 @njit(parallel=True, cache=True)
-def seed_clear_paths(u, fixed, xg, yg, theta, targets, horizon, exact, dubins, bounds, edges, footprint, radius, W, d, reach):
+def seed_clear_paths(u, fixed, xg, yg, theta, targets, horizon, fixed_within, dubins, bounds, edges, footprint, radius, W, d,
+                     reach):
     """At every node not ``fixed`` (laid out ``(theta, x, y)``): the least free-space optimal
     time to a pose of ``targets`` (``(n, 3)``) that is at most ``horizon`` and whose path is
-    collision-free. ``u`` becomes the least of itself and that time, and ``fixed`` becomes
-    ``exact`` (the time is the true value for a point goal, an upper bound for a target set).
-    Returns the number of such nodes.
+    collision-free. ``u`` becomes the least of itself and that time, and the node is ``fixed``
+    where the time is at most ``fixed_within`` (``inf`` for a point goal, whose time it is; a
+    target set's is an upper bound). Returns the number of such nodes.
 
     A target is tried only where a lower bound on its time (:func:`planners.reeds_shepp.free_time_bound`)
     is within the horizon, and a node only where
@@ -172,7 +173,7 @@ def seed_clear_paths(u, fixed, xg, yg, theta, targets, horizon, exact, dubins, b
             if best < np.inf:
                 if best < u[k, i, j]:
                     u[k, i, j] = best
-                fixed[k, i, j] = exact
+                fixed[k, i, j] = best <= fixed_within
                 counts[kk] += 1
     return counts.sum()
 
@@ -195,7 +196,7 @@ def initial_values(problem, grid, mask: np.ndarray, u: np.ndarray, fixed: np.nda
     if horizon > 0:
         args = (car.controls == "dubins", *problem.geometry.motion_args)
         if goal.is_point:
-            seeded = int(seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, goal.pose[None, :], float(horizon), True, *args))
+            seeded = int(seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, goal.pose[None, :], float(horizon), np.inf, *args))
         else:
             # A set: the quickest clear path to any of its sampled poses, an upper bound (0.3% on
             # the maps' (0.02, 0.1) sets; looser for wide ones, whose headings the samples do
@@ -204,8 +205,7 @@ def initial_values(problem, grid, mask: np.ndarray, u: np.ndarray, fixed: np.nda
             # may improve on: the time to the centre alone left the parking slot's start 4.5%
             # high, the sampled poses 0.3%.
             targets = np.ascontiguousarray(goal.samples(n_ring=SET_RING, shrink=SET_SHRINK))
-            seeded = int(seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, targets, min(float(horizon), SET_HORIZON), True, *args))
-            seeded += int(seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, targets, float(horizon), False, *args))
+            seeded = int(seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, targets, float(horizon), SET_HORIZON, *args))
     if not (u < 1e3).any():
         # A point goal between nodes and nothing seeded: zero at its nearest node, as the paper does.
         i, j, k = grid.nearest(goal.x, goal.y, goal.theta)

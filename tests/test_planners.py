@@ -582,7 +582,7 @@ def test_seeding_skips_only_the_targets_and_nodes_the_exact_test_would_reject():
     from planners.seeding import SET_RING, SET_SHRINK, free_path_time, seed_clear_paths
 
     @njit
-    def plain(u, fixed, xg, yg, theta, targets, horizon, exact, dubins, bounds, edges, footprint, radius, W, d, reach):
+    def plain(u, fixed, xg, yg, theta, targets, horizon, fixed_within, dubins, bounds, edges, footprint, radius, W, d, reach):
         for k in range(u.shape[0]):
             for i in range(u.shape[1]):
                 for j in range(u.shape[2]):
@@ -596,7 +596,7 @@ def test_seeding_skips_only_the_targets_and_nodes_the_exact_test_would_reject():
                             best = t
                     if best < np.inf:
                         u[k, i, j] = min(u[k, i, j], best)
-                        fixed[k, i, j] = exact
+                        fixed[k, i, j] = best <= fixed_within
 
     sc = load_map("parallel_parking")
     goal = Goal(*sc.goals[0], position_tol=0.02, heading_tol=0.1)
@@ -604,14 +604,19 @@ def test_seeding_skips_only_the_targets_and_nodes_the_exact_test_would_reject():
     grid = sc.grid((61, 61, 48))
     mask = problem.admissible_mask(grid).transpose(2, 0, 1)
     args = problem.geometry.motion_args
-    for targets, horizon in ((goal.samples(n_ring=SET_RING, shrink=SET_SHRINK), 0.5), (goal.pose[None, :], 0.5)):
+    # the set's poses kept fixed within 0.2 s and seeded beyond as the solver does, and all fixed
+    for targets, within in ((goal.samples(n_ring=SET_RING, shrink=SET_SHRINK), 0.2), (goal.samples(n_ring=SET_RING, shrink=SET_SHRINK), np.inf),
+                            (goal.pose[None, :], np.inf)):
         results = []
         for search in (seed_clear_paths, plain):
             u, fixed = np.where(mask, 1e6, np.inf), ~mask
-            search(u, fixed, grid.x, grid.y, grid.theta, np.ascontiguousarray(targets), horizon, True, False, *args)
+            search(u, fixed, grid.x, grid.y, grid.theta, np.ascontiguousarray(targets), 0.5, within, False, *args)
             results.append((u, fixed))
         (u, fixed), (u_plain, fixed_plain) = results
-        assert (fixed & mask).sum() > 20
+        seeded = mask & (u < 1e6)
+        assert seeded.sum() > 20 and (fixed & mask).sum() == (seeded & (u <= within)).sum()
+        if within < np.inf:
+            assert 0 < (fixed & mask).sum() < seeded.sum()
         np.testing.assert_array_equal(fixed, fixed_plain)
         np.testing.assert_array_equal(u, u_plain)
 
