@@ -72,10 +72,12 @@ def _tau_omega(u, v, xi, eta, phi):
 
 
 @njit(cache=True)
-def _LpSpLp(x, y, phi, sp, cp):
+def _LpSpLp(x, y, phi, sp, cp, limit):
     xi = x - sp
     eta = y - 1.0 + cp
     u = math.hypot(xi, eta)
+    if u > limit:
+        return False, 0.0, 0.0, 0.0
     t = math.atan2(eta, xi)
     if t >= -_ZERO:
         v = _mod2pi(phi - t)
@@ -85,13 +87,15 @@ def _LpSpLp(x, y, phi, sp, cp):
 
 
 @njit(cache=True)
-def _LpSpRp(x, y, phi, sp, cp):
+def _LpSpRp(x, y, phi, sp, cp, limit):
     xi = x + sp
     eta = y - 1.0 - cp
     u1 = xi * xi + eta * eta
-    t1 = math.atan2(eta, xi)
     if u1 >= 4.0:
         u = math.sqrt(u1 - 4.0)
+        if u > limit:
+            return False, 0.0, 0.0, 0.0
+        t1 = math.atan2(eta, xi)
         theta = math.atan2(2.0, u)
         t = _mod2pi(t1 + theta)
         v = _mod2pi(t - phi)
@@ -100,12 +104,12 @@ def _LpSpRp(x, y, phi, sp, cp):
 
 
 @njit(cache=True)
-def _LpRmL(x, y, phi, sp, cp):
+def _LpRmL(x, y, phi, sp, cp, limit):
     xi = x - sp
     eta = y - 1.0 + cp
     u1 = math.hypot(xi, eta)
-    theta = math.atan2(eta, xi)
-    if u1 <= 4.0:
+    if u1 <= 4.0 and 0.5 * u1 <= limit:  # |u| = 2 asin(u1 / 4) >= u1 / 2
+        theta = math.atan2(eta, xi)
         u = -2.0 * math.asin(0.25 * u1)
         t = _mod2pi(theta + 0.5 * u + PI)
         v = _mod2pi(phi - t + u)
@@ -114,39 +118,43 @@ def _LpRmL(x, y, phi, sp, cp):
 
 
 @njit(cache=True)
-def _LpRupLumRm(x, y, phi, sp, cp):
+def _LpRupLumRm(x, y, phi, sp, cp, limit):
     xi = x + sp
     eta = y - 1.0 - cp
     rho = 0.25 * (2.0 + math.sqrt(xi * xi + eta * eta))
     if rho <= 1.0:
         u = math.acos(rho)
+        if 2.0 * u > limit:
+            return False, 0.0, 0.0, 0.0
         t, v = _tau_omega(u, -u, xi, eta, phi)
         return t >= -_ZERO and v <= _ZERO, t, u, v
     return False, 0.0, 0.0, 0.0
 
 
 @njit(cache=True)
-def _LpRumLumRp(x, y, phi, sp, cp):
+def _LpRumLumRp(x, y, phi, sp, cp, limit):
     xi = x + sp
     eta = y - 1.0 - cp
     rho = (20.0 - xi * xi - eta * eta) / 16.0
     if rho >= 0.0 and rho <= 1.0:
         u = -math.acos(rho)
-        if u >= -HALF_PI:
+        if u >= -HALF_PI and -2.0 * u <= limit:
             t, v = _tau_omega(u, u, xi, eta, phi)
             return t >= -_ZERO and v >= -_ZERO, t, u, v
     return False, 0.0, 0.0, 0.0
 
 
 @njit(cache=True)
-def _LpRmSmLm(x, y, phi, sp, cp):
+def _LpRmSmLm(x, y, phi, sp, cp, limit):
     xi = x - sp
     eta = y - 1.0 + cp
     rho = math.hypot(xi, eta)
-    theta = math.atan2(eta, xi)
     if rho >= 2.0:
         r = math.sqrt(rho * rho - 4.0)
         u = 2.0 - r
+        if HALF_PI + abs(u) > limit:
+            return False, 0.0, 0.0, 0.0
+        theta = math.atan2(eta, xi)
         t = _mod2pi(theta + math.atan2(r, -2.0))
         v = _mod2pi(phi - HALF_PI - t)
         return t >= -_ZERO and u <= _ZERO and v <= _ZERO, t, u, v
@@ -154,13 +162,12 @@ def _LpRmSmLm(x, y, phi, sp, cp):
 
 
 @njit(cache=True)
-def _LpRmSmRm(x, y, phi, sp, cp):
+def _LpRmSmRm(x, y, phi, sp, cp, limit):
     xi = x + sp
     eta = y - 1.0 - cp
     rho = math.hypot(-eta, xi)
-    theta = math.atan2(xi, -eta)
-    if rho >= 2.0:
-        t = theta
+    if rho >= 2.0 and HALF_PI + rho - 2.0 <= limit:
+        t = math.atan2(xi, -eta)
         u = 2.0 - rho
         v = _mod2pi(t + HALF_PI - phi)
         return t >= -_ZERO and u <= _ZERO and v <= _ZERO, t, u, v
@@ -168,13 +175,15 @@ def _LpRmSmRm(x, y, phi, sp, cp):
 
 
 @njit(cache=True)
-def _LpRmSLmRp(x, y, phi, sp, cp):
+def _LpRmSLmRp(x, y, phi, sp, cp, limit):
+    if PI > limit:  # two quarter turns
+        return False, 0.0, 0.0, 0.0
     xi = x + sp
     eta = y - 1.0 - cp
     rho = math.hypot(xi, eta)
     if rho >= 2.0:
         u = 4.0 - math.sqrt(rho * rho - 4.0)
-        if u <= _ZERO:
+        if u <= _ZERO and PI - u <= limit:
             t = _mod2pi(math.atan2((4.0 - u) * xi - 2.0 * eta, -2.0 * xi + (u - 4.0) * eta))
             v = _mod2pi(t - phi)
             return t >= -_ZERO and v >= -_ZERO, t, u, v
@@ -182,48 +191,52 @@ def _LpRmSLmRp(x, y, phi, sp, cp):
 
 
 @njit(cache=True)
-def _rs_family(fam, x, y, phi, sp, cp):
+def _rs_family(fam, x, y, phi, sp, cp, limit):
     """Formula ``fam`` at ``(x, y, phi)`` (``sp, cp``: the sine and cosine of ``phi``, shared by
-    every formula of a search): ``(ok, word, s0, s1, s2, s3, s4)``."""
+    every formula of a search): ``(ok, word, s0, s1, s2, s3, s4)``. Each formula gives up as
+    soon as a part of its path is longer than ``limit`` (``ok`` false; the path would be too):
+    a search needs nothing longer than the second least length so far, and most of the
+    candidates' arc tangents and inverse sines are never worked out."""
     if fam == 0:
-        ok, t, u, v = _LpSpLp(x, y, phi, sp, cp)
+        ok, t, u, v = _LpSpLp(x, y, phi, sp, cp, limit)
         return ok, 14, t, u, v, 0.0, 0.0
     if fam == 1:
-        ok, t, u, v = _LpSpRp(x, y, phi, sp, cp)
+        ok, t, u, v = _LpSpRp(x, y, phi, sp, cp, limit)
         return ok, 12, t, u, v, 0.0, 0.0
     if fam == 2:
-        ok, t, u, v = _LpRmL(x, y, phi, sp, cp)
+        ok, t, u, v = _LpRmL(x, y, phi, sp, cp, limit)
         return ok, 0, t, u, v, 0.0, 0.0
     if fam == 3:
-        ok, t, u, v = _LpRupLumRm(x, y, phi, sp, cp)
+        ok, t, u, v = _LpRupLumRm(x, y, phi, sp, cp, limit)
         return ok, 2, t, u, -u, v, 0.0
     if fam == 4:
-        ok, t, u, v = _LpRumLumRp(x, y, phi, sp, cp)
+        ok, t, u, v = _LpRumLumRp(x, y, phi, sp, cp, limit)
         return ok, 2, t, u, u, v, 0.0
     if fam == 5:
-        ok, t, u, v = _LpRmSmLm(x, y, phi, sp, cp)
+        ok, t, u, v = _LpRmSmLm(x, y, phi, sp, cp, limit)
         return ok, 4, t, -HALF_PI, u, v, 0.0
     if fam == 6:
-        ok, t, u, v = _LpRmSmRm(x, y, phi, sp, cp)
+        ok, t, u, v = _LpRmSmRm(x, y, phi, sp, cp, limit)
         return ok, 8, t, -HALF_PI, u, v, 0.0
     if fam == 7:
-        ok, t, u, v = _LpRmSLmRp(x, y, phi, sp, cp)
+        ok, t, u, v = _LpRmSLmRp(x, y, phi, sp, cp, limit)
         return ok, 16, t, -HALF_PI, u, -HALF_PI, v
     # Families 8-10 are the "backwards" forms of 2, 5 and 6, read in reverse order.
     if fam == 8:
-        ok, t, u, v = _LpRmL(x, y, phi, sp, cp)
+        ok, t, u, v = _LpRmL(x, y, phi, sp, cp, limit)
         return ok, 0, v, u, t, 0.0, 0.0
     if fam == 9:
-        ok, t, u, v = _LpRmSmLm(x, y, phi, sp, cp)
+        ok, t, u, v = _LpRmSmLm(x, y, phi, sp, cp, limit)
         return ok, 6, v, u, -HALF_PI, t, 0.0
-    ok, t, u, v = _LpRmSmRm(x, y, phi, sp, cp)
+    ok, t, u, v = _LpRmSmRm(x, y, phi, sp, cp, limit)
     return ok, 10, v, u, -HALF_PI, t, 0.0
 
 
 @njit(cache=True, inline="always")
-def _search(x, y, phi):
+def _search(x, y, phi, limit):
     """:func:`reeds_shepp_search` and the second least length over the other candidates (the
-    least length again where two tie)."""
+    least length again where two tie), both among the candidates no longer than ``limit``
+    (``inf`` where there are not so many)."""
     best = np.inf
     runner_up = np.inf
     index = -1
@@ -241,10 +254,14 @@ def _search(x, y, phi):
             sx = -1.0 if sym == 1 or sym == 3 else 1.0
             sy = -1.0 if sym >= 2 else 1.0
             # sin is odd and cos even: the symmetries' sines and cosines are exact
-            ok, w, s0, s1, s2, s3, s4 = _rs_family(fam, sx * bx, sy * by, sx * sy * phi, sx * sy * sp, cp)
+            # nothing longer than the runner-up can change the result (the slack: rounding)
+            ok, w, s0, s1, s2, s3, s4 = _rs_family(fam, sx * bx, sy * by, sx * sy * phi, sx * sy * sp, cp,
+                                                   min(limit, runner_up) + 1e-9)
             if not ok:
                 continue
             L = abs(s0) + abs(s1) + abs(s2) + abs(s3) + abs(s4)
+            if L > limit:
+                continue
             if L < best:
                 runner_up = best
                 best = L
@@ -261,15 +278,17 @@ def reeds_shepp_search(x, y, phi):
     """Shortest unit-radius Reeds-Shepp path from the origin heading 0 to ``(x, y, phi)``:
     ``(length, index, word, s0, s1, s2, s3, s4)`` with the index of the winning candidate (see
     :func:`reeds_shepp_candidate`) and the five signed segment lengths."""
-    best, index, word, b0, b1, b2, b3, b4, _ = _search(x, y, phi)
+    best, index, word, b0, b1, b2, b3, b4, _ = _search(x, y, phi, np.inf)
     return best, index, word, b0, b1, b2, b3, b4
 
 
 @njit(cache=True)
-def reeds_shepp_runner_up(x, y, phi):
-    """:func:`reeds_shepp_best` and the least length over the other candidates: where it is
-    more than the best, no other path ties with the shortest."""
-    best, _, word, b0, b1, b2, b3, b4, runner_up = _search(x, y, phi)
+def reeds_shepp_runner_up(x, y, phi, limit):
+    """:func:`reeds_shepp_best` and the least length over the other candidates, both among the
+    paths no longer than ``limit`` (``inf`` where there is none; ``limit=inf``: all): where the
+    runner-up is more than the best, no other path ties with the shortest. A small ``limit``
+    spares most of the search (seeding asks only for paths within its horizon)."""
+    best, _, word, b0, b1, b2, b3, b4, runner_up = _search(x, y, phi, limit)
     return best, word, b0, b1, b2, b3, b4, runner_up
 
 
@@ -299,7 +318,7 @@ def reeds_shepp_candidate(x, y, phi, index):
         bx, by = x, y
     sx = -1.0 if sym == 1 or sym == 3 else 1.0
     sy = -1.0 if sym >= 2 else 1.0
-    ok, w, s0, s1, s2, s3, s4 = _rs_family(fam, sx * bx, sy * by, sx * sy * phi, sx * sy * sp, cp)
+    ok, w, s0, s1, s2, s3, s4 = _rs_family(fam, sx * bx, sy * by, sx * sy * phi, sx * sy * sp, cp, np.inf)
     L = abs(s0) + abs(s1) + abs(s2) + abs(s3) + abs(s4)
     return ok, L, w + (1 if sy < 0 else 0), sx * s0, sx * s1, sx * s2, sx * s3, sx * s4
 
@@ -322,7 +341,7 @@ def reeds_shepp_least(x, y, phi, candidates):
         by = yb if fam >= 8 else y
         sx = -1.0 if sym == 1 or sym == 3 else 1.0
         sy = -1.0 if sym >= 2 else 1.0
-        ok, _, s0, s1, s2, s3, s4 = _rs_family(fam, sx * bx, sy * by, sx * sy * phi, sx * sy * sp, cp)
+        ok, _, s0, s1, s2, s3, s4 = _rs_family(fam, sx * bx, sy * by, sx * sy * phi, sx * sy * sp, cp, np.inf)
         if ok:
             best = min(best, abs(s0) + abs(s1) + abs(s2) + abs(s3) + abs(s4))
     return best

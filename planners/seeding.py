@@ -94,7 +94,7 @@ def _word_clear(x, y, theta, word, s0, s1, s2, s3, s4, bounds, edges, footprint,
 def free_path_time(x, y, theta, gx, gy, gtheta, dubins, horizon, bounds, edges, footprint, radius, W, d, reach):
     """The free-space optimal time from ``(x, y, theta)`` to the goal pose, and whether its path
     is collision-free: checked exactly where the time is at most ``horizon``, else ``False``;
-    where the rear axles are farther apart than ``horizon`` the time is not computed (``inf``)."""
+    where the Reeds-Shepp time is longer than ``horizon`` it is not worked out (``inf``)."""
     px, py, phi = relative_pose(x, y, theta, gx, gy, gtheta, W, d)
     if math.hypot(px, py) > horizon * W:
         return np.inf, False  # the rear axle alone needs longer than that (a bound, not the time)
@@ -104,7 +104,7 @@ def free_path_time(x, y, theta, gx, gy, gtheta, dubins, horizon, bounds, edges, 
         letters = DUBINS_WORDS[word]
         l0, l1, l2, l3, l4 = letters[0], letters[1], letters[2], 0, 0
     else:
-        L, word, s0, s1, s2, s3, s4, runner_up = reeds_shepp_runner_up(px, py, phi)
+        L, word, s0, s1, s2, s3, s4, runner_up = reeds_shepp_runner_up(px, py, phi, horizon * W)
         time = L / W
         if not time <= horizon:
             return time, False

@@ -653,8 +653,13 @@ def test_reeds_shepp_runner_up_is_the_second_least_candidate():
     poses = list(rng.uniform([-4, -4, -np.pi], [4, 4, np.pi], (300, 3))) + [(2.0, 0.0, 0.0), (0.0, 0.0, np.pi), (1.0, 1.0, np.pi / 2)]
     for x, y, phi in poses:
         lengths = sorted(L for ok, L, *_ in (reeds_shepp_candidate(x, y, phi, m) for m in range(N_CANDIDATES)) if ok)
-        best, *_, runner_up = reeds_shepp_runner_up(x, y, phi)
+        best, *_, runner_up = reeds_shepp_runner_up(x, y, phi, np.inf)
         assert best == lengths[0] and runner_up == lengths[1], (x, y, phi)
+        # within a limit: the same two among the candidates no longer than it, inf for the rest
+        for limit in (lengths[0] - 1e-6, lengths[0], 0.5 * (lengths[0] + lengths[1]), lengths[1], 2.0):
+            within = [L for L in lengths if L <= limit] + [np.inf, np.inf]
+            best, *_, runner_up = reeds_shepp_runner_up(x, y, phi, limit)
+            assert best == within[0] and runner_up == within[1], (x, y, phi, limit)
 
 
 def test_nearly_straight_arcs_beside_walls_agree_with_shapely():
