@@ -14,6 +14,8 @@ from planners.policy import exact_candidates, expert_control, expert_controls
 
 from hjenv.car_env import HJCarEnv
 
+RECENT_STEPS = 16  # the poses the expert remembers per VecEnv index, against loops
+
 
 def base_env(env) -> HJCarEnv:
     """The ``HJCarEnv`` under wrappers, or under the first sub-env of a ``DummyVecEnv``."""
@@ -92,6 +94,19 @@ def _batch_rows(poses, goals, goal_poses, last_end, last_action, has_last):
 
 
 @njit(cache=True)
+def _remember(recent, pushed, poses, same):
+    """Each row's pose into its ring of recent poses ``recent`` ``(n, k, 3)``, emptied first
+    where the row is not in the same episode; ``pushed``: how many each ring has taken."""
+    k = recent.shape[1]
+    for q in range(poses.shape[0]):
+        if not same[q]:
+            pushed[q] = 0
+        slot = pushed[q] % k
+        recent[q, slot, 0], recent[q, slot, 1], recent[q, slot, 2] = poses[q, 0], poses[q, 1], poses[q, 2]
+        pushed[q] += 1
+
+
+@njit(cache=True)
 def _step_ends(poses, actions, lo_v, lo_w, hi_v, hi_w, dt, W, d):
     """Where each action leads in one step, as the env clips and integrates it, and the actions
     in float32 (the action space's type)."""
@@ -113,7 +128,9 @@ class HJExpert:
     scheme's own minimiser). Within ``handover`` (time) of the goal, where the exact free-space
     manoeuvre into the goal set is collision-free, it steps down the exact time instead, so it
     never dithers at the goal region; and it never takes the exact reverse of its last step,
-    which would undo it and repeat. The choice is :func:`planners.policy.expert_control`, in
+    which would undo it and repeat, nor any step back to within a quarter cell of the last
+    ``RECENT_STEPS`` poses while another is open (a longer loop). The choice is
+    :func:`planners.policy.expert_control`, in
     numba over all candidates at once; a batch of observations (a VecEnv's) is one parallel call.
 
     Parameters
@@ -126,8 +143,9 @@ class HJExpert:
     hysteresis : float
         Reversing costs no time, so near-ties would make the car dither between directions: the
         best control in the previous action's direction is kept while it is within
-        ``hysteresis`` lookahead steps of the best. The expert remembers its last action per
-        VecEnv index and uses it only while the car is where that action took it.
+        ``hysteresis`` lookahead steps of the best. The expert remembers its last action and its
+        recent poses per VecEnv index and uses them only while the car is where that action
+        took it.
     """
 
     def __init__(self, env, handover: float = 0.3, hysteresis: float = 0.1):
@@ -138,6 +156,8 @@ class HJExpert:
         self._last_end = np.zeros((0, 3))
         self._last_action = np.zeros((0, 2))
         self._has_last = np.zeros(0, dtype=bool)
+        self._recent = np.zeros((0, RECENT_STEPS, 3))
+        self._pushed = np.zeros(0, dtype=np.int64)
         self._args: dict[int, tuple] = {}  # goal id -> (value function, policy_args)
         self._stacks: dict[tuple, tuple] = {}  # goal ids -> (their policy_args, batch_args or None)
         self.observation_space = self.env.observation_space
@@ -212,9 +232,15 @@ class HJExpert:
 
     def action(self, pose: np.ndarray, goal_id: int, previous: np.ndarray | None = None) -> np.ndarray:
         """The expert's ``(v, omega)`` at an exact pose for the env's goal ``goal_id``, given the
-        ``previous`` action (or none)."""
+        ``previous`` action (or none): the pose it came from is the one it will not go back to."""
+        x, y, theta = float(pose[0]), float(pose[1]), float(pose[2])
+        recent = np.zeros((1, 3))
         prev_v, prev_w, has_prev = (0.0, 0.0, False) if previous is None else (float(previous[0]), float(previous[1]), True)
-        v, w = expert_control(float(pose[0]), float(pose[1]), float(pose[2]), prev_v, prev_w, has_prev, *self.policy_args(goal_id))
+        if has_prev:
+            car = self.env.car
+            (v_lo, w_lo), (v_hi, w_hi) = self._bounds
+            recent[0] = flow_pose(x, y, theta, -min(max(prev_v, v_lo), v_hi), -min(max(prev_w, w_lo), w_hi), self.env.dt, car.W, car.d)
+        v, w = expert_control(x, y, theta, prev_v, prev_w, has_prev, recent, int(has_prev), *self.policy_args(goal_id))
         return np.array([v, w])
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
@@ -237,15 +263,21 @@ class HJExpert:
         gids, prev_v, prev_w, has_prev, one_goal = _batch_rows(poses, goals, self._goal_poses(), self._last_end, self._last_action,
                                                                 self._has_last)
         present = (0,) if one_goal else tuple(int(g) for g in np.unique(gids))
+        if len(self._pushed) != n:
+            self._recent, self._pushed = np.zeros((n, RECENT_STEPS, 3)), np.zeros(n, dtype=np.int64)
+        # the rings before this pose goes in: the poses the car was at before
+        n_recent = np.where(has_prev, np.minimum(self._pushed, RECENT_STEPS), 0)
         args = self.batch_args(present)
         if args is not None:
-            actions = expert_controls(poses, gids if one_goal else np.searchsorted(present, gids), prev_v, prev_w, has_prev, *args)
+            actions = expert_controls(poses, gids if one_goal else np.searchsorted(present, gids), prev_v, prev_w, has_prev,
+                                      self._recent, n_recent, *args)
         else:
             actions = np.empty((n, 2))
             for gid in present:
                 rows = np.flatnonzero(gids == gid)
                 actions[rows] = expert_controls(poses[rows], np.zeros(len(rows), np.int64), prev_v[rows], prev_w[rows],
-                                                has_prev[rows], *self.batch_args((gid,)))
+                                                has_prev[rows], self._recent[rows], n_recent[rows], *self.batch_args((gid,)))
+        _remember(self._recent, self._pushed, poses, has_prev)
         car = self.env.car
         (lo_v, lo_w), (hi_v, hi_w) = self._bounds
         self._last_end, out = _step_ends(poses, actions, lo_v, lo_w, hi_v, hi_w, float(self.env.dt), car.W, car.d)
@@ -261,7 +293,11 @@ class HJExpert:
         prev_v, prev_w, has_prev = 0.0, 0.0, False
         if len(self._has_last) == 1 and self._has_last[0] and _same_episode(self._last_end[0], x, y, theta):
             prev_v, prev_w, has_prev = float(self._last_action[0, 0]), float(self._last_action[0, 1]), True
-        v, w = expert_control(x, y, theta, prev_v, prev_w, has_prev, *self.policy_args(gid))
+        if len(self._pushed) != 1:
+            self._recent, self._pushed = np.zeros((1, RECENT_STEPS, 3)), np.zeros(1, dtype=np.int64)
+        n_recent = min(int(self._pushed[0]), RECENT_STEPS) if has_prev else 0
+        v, w = expert_control(x, y, theta, prev_v, prev_w, has_prev, self._recent[0], n_recent, *self.policy_args(gid))
+        _remember(self._recent, self._pushed, np.array([[x, y, theta]]), np.array([has_prev]))
         car = self.env.car
         (v_lo, w_lo), (v_hi, w_hi) = self._bounds
         end = flow_pose(x, y, theta, min(max(v, v_lo), v_hi), min(max(w, w_lo), w_hi), self.env.dt, car.W, car.d)

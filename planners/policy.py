@@ -12,8 +12,11 @@ Two regimes, as :class:`agents.expert.HJExpert` documents them:
   reduced speed (to end inside it).
 * **Elsewhere**: the lookahead minimiser on the value function, ``min_h [h c + u(flow(s, c,
   h))]`` over ``h = tau, 2 tau, 3 tau`` while each foot is clear, for each control ``c`` whose
-  step is collision-free, with hysteresis against reversing on near-ties, and never the exact reverse of the previous
-  step (which would undo it and, the policy being deterministic, repeat forever).
+  step is collision-free, with hysteresis against reversing on near-ties, and never a step that
+  ends where the car has been in its last few steps (within a quarter cell) while another is
+  available: the exact reverse of the last step would undo it and, the policy being
+  deterministic, repeat forever; on an interpolated value function the greedy choice can also
+  dither in longer loops (in the narrow spot, left and right turns in turn for 90 steps).
 
 Every step considered is checked by the problem's collision rule (:mod:`planners.geometry`).
 """
@@ -202,10 +205,24 @@ def _may_end_in_goal(x, y, theta, goal, dt, speed, turn):
     return math.hypot(x - goal[0], y - goal[1]) <= goal[3] + speed * dt + 1e-9 and abs(dtheta) <= goal[4] + turn * dt + 1e-9
 
 
+@njit(cache=True, inline="always")
+def _visited(x, y, theta, recent, n_recent, grid):
+    """Whether the pose lies within a quarter cell (``grid``: ``(x0, y0, dx, dy, dtheta)``) of
+    one of the first ``n_recent`` rows of ``recent``."""
+    for r in range(n_recent):
+        dtheta = (theta - recent[r, 2] + math.pi) % (2.0 * math.pi) - math.pi
+        if abs(x - recent[r, 0]) <= 0.25 * grid[2] and abs(y - recent[r, 1]) <= 0.25 * grid[3] and abs(dtheta) <= 0.25 * grid[4]:
+            return True
+    return False
+
+
 @njit(cache=True)
-def expert_control(x, y, theta, previous_v, previous_w, has_previous, u, grid, controls, cost, tau, hysteresis, dt, goal, targets,
-                   offsets, between, handover, candidates, dubins, bounds, edges, footprint, radius, W, d, reach):
+def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_recent, u, grid, controls, cost, tau, hysteresis, dt,
+                   goal, targets, offsets, between, handover, candidates, dubins, bounds, edges, footprint, radius, W, d, reach):
     """The expert's control ``(v, omega)`` at one pose (see the module's docstring).
+
+    ``previous_v, previous_w, has_previous``: the last action, if any; ``recent``: the poses
+    the car was at in its last steps (the first ``n_recent`` rows of ``(k, 3)``).
 
     ``u``: the value function ``(theta, x, y)``; ``grid``: ``(x0, y0, dx, dy, dtheta)``;
     ``controls``, ``cost``: the control set and each control's running cost per unit time;
@@ -271,6 +288,19 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, u, grid, c
         q_best[c] = _lookahead(x, y, theta, v, w, cost[c], u, grid, tau, clear0, speed, bounds, edges, footprint, radius, W, d)
     if not clear.any():
         return 0.0, 0.0  # every step collides: stand still
+    if n_recent > 0:
+        # a step back to where the car has just been is a loop: left out while another remains
+        revisit = np.zeros(m, dtype=np.bool_)
+        other = False
+        for c in range(m):
+            if q_best[c] < REACHABLE:
+                ex1, ey1, et1 = flow_pose(x, y, theta, controls[c, 0], controls[c, 1], dt, W, d)
+                revisit[c] = _visited(ex1, ey1, et1, recent, n_recent, grid)
+                other = other or not revisit[c]
+        if other:
+            for c in range(m):
+                if revisit[c]:
+                    q_best[c] = np.inf
     best = int(np.argmin(q_best))
     if q_best[best] < REACHABLE:
         direction = 0.0 if not has_previous else math.copysign(1.0, previous_v) if previous_v != 0.0 else 0.0
@@ -282,15 +312,6 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, u, grid, c
                     alt, q_alt = c, q_best[c]
             if alt >= 0 and q_alt <= q_best[best] + hysteresis * tau:
                 best = alt
-        if has_previous and controls[best, 0] == -previous_v and controls[best, 1] == -previous_w:
-            # the exact reverse of the last step brings the car back where it was, and a
-            # deterministic policy would then repeat itself: take the best other control
-            other, q_other = -1, np.inf
-            for c in range(m):
-                if c != best and q_best[c] < q_other:
-                    other, q_other = c, q_best[c]
-            if other >= 0 and q_other < REACHABLE:
-                best = other
         return controls[best, 0], controls[best, 1]
     # no foot reachable: the step that ends at the least time-to-go, else any clear one
     best, q_end = -1, np.inf
@@ -306,17 +327,19 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, u, grid, c
 
 
 @njit(parallel=True, cache=True)
-def expert_controls(states, goal_ids, previous_v, previous_w, has_previous, us, grid, controls, cost, tau, hysteresis, dt, goals,
-                    targets, offsets, between, handovers, candidates, dubins, bounds, edges, footprint, radius, W, d, reach):
+def expert_controls(states, goal_ids, previous_v, previous_w, has_previous, recent, n_recent, us, grid, controls, cost, tau, hysteresis,
+                    dt, goals, targets, offsets, between, handovers, candidates, dubins, bounds, edges, footprint, radius, W, d, reach):
     """:func:`expert_control` for each row of ``states`` ``(n, 3)``, in parallel, in one call for
     every goal: row ``i`` drives to goal ``g = goal_ids[i]``, whose value function is ``us[g]``
     (a typed list) and whose ``goal``, ``targets``, ``offsets``, ``between`` and ``handover``
-    are ``goals[g]``, ``targets[g]``, ..., ``handovers[g]``; the rest the goals share. ``(n, 2)``."""
+    are ``goals[g]``, ``targets[g]``, ..., ``handovers[g]``; row ``i``'s recent poses are
+    ``recent[i, :n_recent[i]]``; the rest the goals share. ``(n, 2)``."""
     n = states.shape[0]
     out = np.empty((n, 2))
     for i in prange(n):
         g = goal_ids[i]
-        v, w = expert_control(states[i, 0], states[i, 1], states[i, 2], previous_v[i], previous_w[i], has_previous[i], us[g], grid,
+        v, w = expert_control(states[i, 0], states[i, 1], states[i, 2], previous_v[i], previous_w[i], has_previous[i], recent[i],
+                              n_recent[i], us[g], grid,
                               controls, cost, tau, hysteresis, dt, goals[g], targets[g], offsets[g], between[g], handovers[g],
                               candidates, dubins, bounds, edges, footprint, radius, W, d, reach)
         out[i, 0], out[i, 1] = v, w

@@ -53,31 +53,41 @@ def test_predict_batched_equals_single():
 
 def test_numba_policy_far_from_the_goal_is_the_value_functions_safe_control():
     """Two implementations of the lookahead minimiser: the expert's numba kernel and
-    ValueFunction.safe_control (numpy), on random admissible poses of the obstacle course."""
+    ValueFunction.safe_control (numpy), on random admissible poses of the obstacle course (on a
+    coarser grid than its own: the two must agree on any)."""
     from planners.policy import expert_control
 
-    env = gym.make("HJCar-v0")
+    env = gym.make("HJCar-v0", grid_shape=(61, 61, 48))
     base = env.unwrapped
     expert = HJExpert(env)
     vf = base.value_function(0)
     args = expert.policy_args(0)
     rng = np.random.default_rng(11)
+    controls, quarter = vf.car.control_set, 0.25 * np.array(vf.grid.spacing)
     checked = reversed_cases = 0
     while checked < 200:
         s = np.array([rng.uniform(-0.95, 0.95), rng.uniform(-0.95, 0.95), rng.uniform(-np.pi, np.pi)])
         if not vf.problem.admissible(*s) or free_space_time(vf.car, s, vf.goal.pose) < 0.4:
             continue
-        previous = vf.car.control_set[rng.integers(8)] if rng.uniform() < 0.5 else None
+        previous = controls[rng.integers(8)] if rng.uniform() < 0.5 else None
         pv, pw = (0.0, 0.0) if previous is None else previous
-        ours = np.array(expert_control(*s, pv, pw, previous is not None, *args))
+        # the pose the car came from (the previous action, run backwards)
+        recent = np.array([vf.car.flow(s, -previous, base.dt)]) if previous is not None else np.zeros((1, 3))
+        ours = np.array(expert_control(*s, pv, pw, previous is not None, recent, int(previous is not None), *args))
         theirs = vf.safe_control(s, base.dt, previous, expert.hysteresis)
-        if previous is not None and np.array_equal(theirs, -previous):
-            # the expert never undoes its last step: it takes the best other clear control
-            clear, _ = vf.step_clear(s, vf.car.control_set, base.dt)
+        if previous is not None:
+            # the expert never steps back to within a quarter cell of where it came from while
+            # another control with a lookahead value is open: the same choice among the others
+            ends = np.array([vf.car.flow(s, c, base.dt) for c in controls])
+            gap = np.abs(ends - recent[0])
+            gap[:, 2] = np.abs((gap[:, 2] + np.pi) % (2 * np.pi) - np.pi)
+            back = np.all(gap <= quarter, axis=1)
+            clear, _ = vf.step_clear(s, controls, base.dt)
             q = np.where(clear, vf.lookahead_values(*s), np.inf)
-            q[np.all(vf.car.control_set == theirs, axis=1)] = np.inf
-            theirs = vf.car.control_set[np.argmin(q)] if np.isfinite(q).any() else theirs
-            reversed_cases += 1
+            if np.isfinite(q[back]).any() and np.isfinite(q[~back]).any():
+                q[back] = np.inf
+                theirs = vf.choose(q, previous, expert.hysteresis)
+                reversed_cases += 1
         np.testing.assert_array_equal(ours, theirs, err_msg=str(s))
         checked += 1
     assert reversed_cases > 0  # the rule was exercised
@@ -97,7 +107,7 @@ def test_numba_policy_ends_the_step_in_the_goal_set_where_it_can():
         s = car.flow(inside, (rng.choice([-1.0, 1.0]), rng.uniform(-1, 1)), -0.01)
         if goal.contains(*s):
             continue
-        v, w = expert_control(*s, 0.0, 0.0, False, *expert.policy_args(0))
+        v, w = expert_control(*s, 0.0, 0.0, False, np.zeros((1, 3)), 0, *expert.policy_args(0))
         end = car.flow(s, (v, w), base.dt)
         assert goal.contains(*end), (s, (v, w), end)
 

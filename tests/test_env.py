@@ -27,9 +27,11 @@ def test_env_checkers_pass(env_id):
     from gymnasium.utils.env_checker import check_env
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
-    # the tight slots need their scenario's own (finer) grid
-    tight = env_id in ("HJCarParallelParking-v0", "HJCarNarrowSpot-v0")
-    kwargs = dict(goal_index=0) if tight else dict(SMALL, goal_index=0)
+    # the tight slots need finer grids than SMALL (two thirds of their own per side)
+    tight = {"HJCarParallelParking-v0": (101, 101, 72), "HJCarNarrowSpot-v0": (81, 76, 72)}
+    kwargs = dict(SMALL, goal_index=0)
+    if env_id in tight:
+        kwargs["grid_shape"] = tight[env_id]
     e = gym.make(env_id, **kwargs)
     check_env(e.unwrapped, skip_render_check=True)
     sb3_check_env(e.unwrapped, warn=True)
@@ -295,8 +297,9 @@ def test_obstacle_course_times_are_times_and_thin_fronts_are_reached():
     """Finite values are times: mixtures of the solver's large number (up to 1000) once held
     hundreds of nodes next to the walls; what is left are single nodes in pockets of the grid's
     configuration space too small for any stencil. A pose in the 0.2-wide passage, sideways, whose
-    stencils all touch the obstacles, gets a time a collision-free rollout achieves."""
-    env = gym.make("HJCar-v0").unwrapped
+    stencils all touch the obstacles, gets a time a collision-free rollout achieves. (At
+    101 x 101 x 72, where the passage is ten cells wide; the map's own grid is finer.)"""
+    env = gym.make("HJCar-v0", grid_shape=(101, 101, 72)).unwrapped
     for goal_id in range(len(env.goals)):
         u = env.value_function(goal_id).values
         assert np.count_nonzero(u[np.isfinite(u)] > 5.0) <= 5
