@@ -189,6 +189,7 @@ def test_parking_lot_env_draws_lots_from_its_seeds():
         gym.make("HJCarParkingLot-v0", map="free", **SMALL)
 
 
+@pytest.mark.slow  # starts a local Ray cluster: about 20 s before the first solve
 def test_solve_many_on_a_local_ray_solves_once_and_reports_failures(tmp_path):
     from agents.solve_many import _solve_one, family_problem, solve_family
     from hjenv.cache import cache_path
