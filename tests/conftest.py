@@ -1,3 +1,5 @@
+import os
+
 import numpy as np
 import pytest
 
@@ -8,9 +10,16 @@ GOAL = (0.5, 0.5, 0.0)
 
 @pytest.fixture(scope="session", autouse=True)
 def _value_function_cache(tmp_path_factory):
-    """One value-function cache for the whole run, away from the user's."""
+    """One value-function cache for the whole run, away from the user's, shared by the
+    pytest-xdist workers (the cache takes concurrent writers: one of them writes a key, the
+    others wait for it and read it)."""
+    root = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        root = root.parent  # each worker's base lies in the run's
+    cache = root / "hjcar-cache"
+    cache.mkdir(exist_ok=True)
     mp = pytest.MonkeyPatch()
-    mp.setenv("HJCAR_CACHE_DIR", str(tmp_path_factory.mktemp("hjcar-cache")))
+    mp.setenv("HJCAR_CACHE_DIR", str(cache))
     mp.setenv("MINARI_DATASETS_PATH", str(tmp_path_factory.mktemp("minari")))
     yield
     mp.undo()
