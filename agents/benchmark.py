@@ -225,6 +225,7 @@ def train(cell: Cell):
     from sb3_contrib import TQC
     from stable_baselines3 import PPO, SAC, TD3
     from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.logger import Logger
 
     algo = {"ppo": PPO, "sac": SAC, "td3": TD3, "sac_her": SAC, "tqc_her": TQC}[cell.method]
     goal_conditioned = cell.method in GOAL_CONDITIONED
@@ -239,6 +240,9 @@ def train(cell: Cell):
         # learn after one whole episode at least (HER samples finished episodes), within the budget
         kwargs["learning_starts"] = min(kwargs["learning_starts"], max(timesteps // 10, hjenv.MAX_EPISODE_STEPS + 1))
     model = algo(env=env, seed=cell.seed, verbose=0, **kwargs)
+    # the learning curve is the cell's record (CurveCallback); SB3's own logger would leave an
+    # empty SB3-<date> directory in the temporary folder for every cell
+    model.set_logger(Logger(folder=None, output_formats=[]))
     curve = CurveCallback(cell)
     model.learn(total_timesteps=timesteps, callback=curve.callback)
     curve.record(model, timesteps)
