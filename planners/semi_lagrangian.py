@@ -626,17 +626,19 @@ class SemiLagrangian:
     name = "semi_lagrangian"
 
     def __init__(self, problem, grid: Grid, mask: np.ndarray, cost_rate: np.ndarray, tau_cells: float,
-                 aligned: bool, threads: int, tol: float, large: float, unreachable: float):
+                 aligned: bool, threads: int, tol: float, large: float, unreachable: float, backup_steps: int = 1):
         car = problem.car
         self.grid = grid
         steps = step_times(car, grid, tau_cells)
         self.tau = float(steps.min())  # the driving controls' step
-        # Every step of STEPS for each control: factored nodes try all of them, the others the
-        # full step alone (the first n_base columns).
-        self.cost = np.concatenate([f * steps * cost_rate for f in STEPS])
-        parts = [feet(car, grid, f * steps) for f in STEPS]
+        # Each control's step and its multiples up to backup_steps for every node (the first
+        # n_base columns: a longer step follows the exact flow where the short ones interpolate
+        # at every cell), then the shorter steps of STEPS, which factored nodes also try.
+        factors = tuple(float(m) for m in range(1, backup_steps + 1)) + STEPS[1:]
+        self.cost = np.concatenate([f * steps * cost_rate for f in factors])
+        parts = [feet(car, grid, f * steps) for f in factors]
         self.tables = tuple(np.ascontiguousarray(np.concatenate([p[q] for p in parts], axis=1)) for q in range(6))
-        self.n_base = len(car.control_set)
+        self.n_base = backup_steps * len(car.control_set)
         self.aligned = aligned
         self.threads = threads
         self.tol = tol
@@ -650,8 +652,8 @@ class SemiLagrangian:
         checked = wall_nodes(inadmissible, self.ghost, dilate(inadmissible, reach), *self.tables)
         self.walls = np.where(checked, np.cumsum(checked).reshape(checked.shape) - 1, -1).astype(np.int32)
         self.inadmissible = inadmissible
-        self._wall_args = (inadmissible, grid.x, grid.y, grid.theta, np.tile(car.control_set, (len(STEPS), 1)),
-                           np.concatenate([f * steps for f in STEPS]))
+        self._wall_args = (inadmissible, grid.x, grid.y, grid.theta, np.tile(car.control_set, (len(factors), 1)),
+                           np.concatenate([f * steps for f in factors]))
         self._wall_tail = (*self.tables, GHOST_DEPTH * self.tau / tau_cells, *problem.geometry.motion_args)
         # the full steps here; the short ones of the nodes factoring chooses, there
         self.blocked = wall_steps(np.argwhere(checked).astype(np.int64), *self._wall_args, self.n_base, *self._wall_tail)

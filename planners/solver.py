@@ -59,6 +59,7 @@ def solve(
     max_iterations: int = 2000,
     seed_horizon: float | None = None,
     tau_cells: float = 2.0,
+    backup_steps: int = 1,
     factor_horizon: float | None = None,
     energy_weight: float = 0.0,
     threads: int | None = None,
@@ -90,6 +91,12 @@ def solve(
         ``energy_weight``.
     tau_cells : float
         Semi-Lagrangian step: the fastest control moves this many cells in one step.
+    backup_steps : int
+        Semi-Lagrangian: each update takes the least over each control's step and its multiples
+        up to this many (the expert's lookahead takes 1 to 3): a longer step follows the exact
+        flow where a chain of short ones interpolates at every cell. 3 took the blocked starts
+        next to obstacles from p90 1.024-1.047 to 0.992-1.006 of the best path known
+        (``benchmarks/bench_truth.py``) at about twice the time per pass.
     factor_horizon : float, optional
         Semi-Lagrangian: at the nodes not seeded whose free-space time ``u0`` to the goal is at
         most this, interpolate ``u - u0`` instead of ``u`` (``u0`` exact at each foot) and try
@@ -124,6 +131,10 @@ def solve(
         raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
     _check_number("tol", tol, low=0.0)
     _check_number("tau_cells", tau_cells, low=0.0)
+    if isinstance(backup_steps, bool) or not isinstance(backup_steps, (int, np.integer)) or backup_steps < 1:
+        raise ValueError(f"backup_steps must be an integer >= 1, got {backup_steps!r}")
+    if backup_steps != 1 and scheme != "semi_lagrangian":
+        raise ValueError("backup_steps needs scheme='semi_lagrangian'")
     if factor_horizon is None:
         factor_horizon = FACTOR_HORIZON if goal.is_point else 0.0
     if not (isinstance(factor_horizon, (int, float, np.floating)) and not isinstance(factor_horizon, bool) and factor_horizon >= 0):
@@ -167,7 +178,7 @@ def solve(
             state = PaperScheme(car, grid, mask, threads, float(tol), LARGE, UNREACHABLE)
         else:
             state = SemiLagrangian(problem, grid, mask, running_cost(car.control_set, energy_weight), float(tau_cells),
-                                   bool(aligned_sweeps), threads, float(tol), LARGE, UNREACHABLE)
+                                   bool(aligned_sweeps), threads, float(tol), LARGE, UNREACHABLE, int(backup_steps))
         seed_start = time.perf_counter()
         seeded = initial_values(problem, grid, mask, *state.node_views(), seed_horizon)
         seed_seconds = time.perf_counter() - seed_start
@@ -200,7 +211,7 @@ def solve(
         factor_horizon=float(factor_horizon),
         factored=factored,
         factor_seconds=factor_seconds,
-        extra={"tau_cells": float(tau_cells), "energy_weight": float(energy_weight), "settled_growth": SETTLED_GROWTH},
+        extra={"tau_cells": float(tau_cells), "backup_steps": int(backup_steps), "energy_weight": float(energy_weight), "settled_growth": SETTLED_GROWTH},
     )
     if not converged:
         warnings.warn(

@@ -137,6 +137,14 @@ def test_a_point_goal_with_nothing_seeded_is_refused_not_left_infinite():
     assert np.isfinite(vf.values).mean() > 0.5
 
 
+@pytest.mark.parametrize("steps", [0, 2.5, True, "3"])
+def test_bad_backup_steps_are_refused(steps):
+    with pytest.raises(ValueError, match="backup_steps"):
+        solve(Car(), Grid((31, 31, 16)), backup_steps=steps, quiet=True)
+    with pytest.raises(ValueError, match="backup_steps"):
+        solve(Car(), Grid((31, 31, 16)), backup_steps=3, scheme="paper", quiet=True)
+
+
 def test_warnings_are_not_raised_by_a_good_solve():
     with warnings.catch_warnings():
         warnings.simplefilter("error", UnconvergedWarning)

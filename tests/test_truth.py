@@ -130,3 +130,34 @@ def test_no_path_through_a_thin_wall():
     u = vf.time_to_go(*starts.T)
     assert np.isfinite(u).all() and len(u) > 150
     assert (u >= around).all(), (u / around).min()
+
+
+@pytest.mark.slow  # a second solve of the scene, at about twice the cost per pass
+def test_longer_backups_bring_blocked_starts_to_ompls_best_path_and_keep_the_exact_values(post_and_bar):
+    """``backup_steps=3`` adds each control's two- and three-step backups to the update: the
+    values can only fall (more candidates, the same start), stay above the free-space time,
+    come within 1.5% of the shortest path OMPL finds where the post or the bar blocks the free
+    path (the default's are within 3%), and keep the exact time where the free path is clear."""
+    problem, vf = post_and_bar
+    car, goal = problem.car, tuple(problem.goal.pose)
+    longer = solve(car, vf.grid, goal=goal, workspace=problem.workspace, quiet=True, backup_steps=3)
+    assert longer.info.extra["backup_steps"] == 3
+    finite = np.isfinite(vf.values)
+    assert np.array_equal(finite, np.isfinite(longer.values))
+    assert np.all(longer.values[finite] <= vf.values[finite] + 1e-9)
+    for start in [(0.1581, 0.7905, 0.2605), (0.0756, 0.7661, 1.8039)]:
+        start = np.array(start)
+        found = best_path(problem, start, time_limit=2.0, seed=0)
+        u = longer.time_to_go(*start)
+        lower = float(free_space_time(car, start, problem.goal.pose))
+        assert lower <= u <= 1.015 * found.length, (lower, u, found.length)
+    rng = np.random.default_rng(0)
+    rel = []
+    while len(rel) < 40:
+        s = np.array([rng.uniform(-0.9, 0.9), rng.uniform(-0.9, 0.9), rng.uniform(-np.pi, np.pi)])
+        if problem.admissible(*s) and problem.rows_clear(s, free_space_path(car, s, np.array(goal))):
+            t = float(free_space_time(car, s, np.array(goal)))
+            if t > 0.2:
+                rel.append(longer.time_to_go(*s) / t - 1)
+    rel = np.array(rel)
+    assert rel.mean() <= 0.005 and np.percentile(rel, 95) <= 0.015 and rel.min() >= -0.005, (rel.mean(), rel.min())
