@@ -41,6 +41,21 @@ def test_expert_on_random_starts_never_collides():
     assert stats["ratio_mean"] < 1.02
 
 
+def test_the_expert_remembers_the_last_poses_of_each_episode_and_forgets_them_on_a_new_one():
+    """The ring behind the loop rule: per row, the last RECENT_STEPS poses in order of arrival
+    (the oldest overwritten), emptied where a row is not in the same episode."""
+    from agents.expert import RECENT_STEPS, _remember
+
+    recent, pushed = np.zeros((2, RECENT_STEPS, 3)), np.zeros(2, dtype=np.int64)
+    for step in range(RECENT_STEPS + 4):
+        poses = np.array([[step, 0.0, 0.0], [step, 1.0, 0.0]], dtype=float)
+        # row 1 starts a new episode at step 10
+        _remember(recent, pushed, poses, np.array([step > 0, step > 0 and step != 10]))
+    assert pushed.tolist() == [RECENT_STEPS + 4, RECENT_STEPS + 4 - 10]
+    assert sorted(recent[0, :, 0]) == list(range(4, RECENT_STEPS + 4))
+    assert sorted(recent[1, : RECENT_STEPS + 4 - 10, 0]) == list(range(10, RECENT_STEPS + 4))
+
+
 @pytest.mark.slow  # compiles the batched kernel and solves three goals: slow tier
 def test_predict_batched_equals_single():
     env = gym.make("HJCar-v0", grid_shape=(61, 61, 48))  # three goals, one batch: small grids do
