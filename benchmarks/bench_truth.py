@@ -18,7 +18,9 @@ time, which cannot be), the starts with ``u = inf`` although a path is known, an
 The random starts are drawn without the solver, so ``--against DIR`` (another checkout, e.g.
 ``git worktree add DIR <commit>``) evaluates that version's solve on the same starts against the
 same OMPL paths, in a fresh process, row beside row. OMPL's answers are kept in ``--truth-cache``
-(default ``runs/truth-cache.json``), keyed by scenario, start, time limit and seed.
+(default ``runs/truth-cache.json``), keyed by scenario, start, time limit and seed; a start's
+best OMPL path is the shortest of every query kept for it, so a run with a longer
+``--time-limit`` tightens the bounds of every later run.
 
     python benchmarks/bench_truth.py                      # every built-in map and post_and_bar, 50 random starts
     python benchmarks/bench_truth.py --quick              # small grids, few starts, short queries
@@ -36,6 +38,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numba
@@ -109,19 +112,38 @@ def scenario_problem(name: str) -> tuple[Problem, np.ndarray, tuple]:
     return Problem(Car(), workspace, Goal(*spec["goal"])), np.zeros((0, 3)), tuple(spec["box"])
 
 
-def truth(name: str, n_random: int, time_limit: float, seed: int, cache: dict) -> list[dict]:
-    """Per start: the lower bound, whether its path is clear, and OMPL's best path (blocked starts)."""
+def truth_key(name: str, start, time_limit: float, seed: int) -> str:
+    """The cache's key of one OMPL query."""
+    return json.dumps([name, [round(float(v), 12) for v in start], time_limit, seed])
+
+
+def truth(name: str, n_random: int, time_limit: float, seed: int, cache: dict, jobs: int = 1) -> list[dict]:
+    """Per start: the lower bound, whether its path is clear, and the shortest path OMPL found
+    (blocked starts): this run's query, or any other kept in ``cache`` for the same start (a
+    longer one, another seed), each a verified upper bound."""
     problem, named, box = scenario_problem(name)
     samples = dense_goal_samples(problem.goal)
     starts = np.concatenate([named, random_starts(problem, samples, n_random, seed, box)])
+    known: dict[str, float] = {}  # the shortest cached path per (scenario, start)
+    for key, entry in cache.items():
+        where = json.dumps(json.loads(key)[:2])
+        if entry["upper"] is not None:
+            known[where] = min(known.get(where, np.inf), entry["upper"])
+    missing = [s for s in starts if truth_key(name, s, time_limit, seed) not in cache]
+    bounds = [free_space_bound(problem, s, samples) for s in missing]
+    blocked = [n for n, (_, clear) in enumerate(bounds) if not clear]
+    with ThreadPoolExecutor(jobs) as pool:  # each query runs in a process of its own
+        found = dict(zip(blocked, pool.map(lambda n: best_path(problem, missing[n], time_limit=time_limit, seed=seed).length, blocked)))
+    for n, (s, (low, clear)) in enumerate(zip(missing, bounds)):
+        cache[truth_key(name, s, time_limit, seed)] = {"start": s.tolist(), "lower": low, "clear": bool(clear), "upper": found.get(n)}
     rows = []
     for s in starts:
-        key = json.dumps([name, [round(float(v), 12) for v in s], time_limit, seed])
-        if key not in cache:
-            low, clear = free_space_bound(problem, s, samples)
-            upper = None if clear else best_path(problem, s, time_limit=time_limit, seed=seed).length
-            cache[key] = {"start": s.tolist(), "lower": low, "clear": bool(clear), "upper": upper}
-        rows.append(cache[key])
+        key = truth_key(name, s, time_limit, seed)
+        entry = dict(cache[key])
+        if not entry["clear"]:
+            best = min(known.get(json.dumps(json.loads(key)[:2]), np.inf), np.inf if entry["upper"] is None else entry["upper"])
+            entry["upper"] = None if best == np.inf else best
+        rows.append(entry)
     return rows
 
 
@@ -209,6 +231,7 @@ def main(argv=None) -> None:
     parser.add_argument("--grid", default=None, help="NXxNYxNT for every scenario (default: each scenario's own)")
     parser.add_argument("--quick", action="store_true", help="81x81x48 grids, 5 starts, 1 s queries")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--jobs", type=int, default=1, help="OMPL queries run at once (default 1)")
     parser.add_argument("--against", help="another checkout of this project, solved on the same starts")
     parser.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
                         help="a keyword argument of solve for this checkout (VALUE in JSON), e.g. factor_horizon=0.6; repeatable")
@@ -231,7 +254,7 @@ def main(argv=None) -> None:
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     notes = []
     for name in args.scenarios:
-        rows = truth(name, args.starts, args.time_limit, args.seed, cache)
+        rows = truth(name, args.starts, args.time_limit, args.seed, cache, args.jobs)
         with atomic_write(args.truth_cache) as f:
             f.write(json.dumps(cache).encode())
         problem = scenario_problem(name)[0]

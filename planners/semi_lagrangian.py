@@ -16,7 +16,7 @@ Where a manoeuvre reverses within a step, no single control follows it for a who
 short steps do, and factored they lose nothing to interpolation.
 
 Next to walls and obstacles a step is taken only if its motion is clear, checked exactly
-(:func:`wall_steps`) wherever its foot's cell has an inadmissible corner, and the inadmissible
+(:func:`wall_steps`) wherever a cell it passes has an inadmissible corner, and the inadmissible
 nodes that share a cell with an admissible one are *ghosts*: they carry values too, updated
 like any node but only by steps that leave the obstacle within ``GHOST_DEPTH`` cells' travel
 and are clear from then on. A path that grazes an obstacle passes within a cell of it, where
@@ -53,6 +53,9 @@ GHOST_DEPTH = 1.5
 # within tau of a node follows no single control for a whole step, and a full step alone then
 # overestimates by up to tau; with u0 factored out the short steps lose nothing to interpolation.
 STEPS = (1.0, 0.5, 0.25)
+# Each update backs up every control's step and its multiples up to this many (solve's default):
+# a longer step follows the exact flow past an obstacle where a chain of short ones interpolates.
+BACKUP_STEPS = 3
 # At most this many re-sweeps of the slow nodes (see SemiLagrangian) after each pass.
 THIN_REPEATS = 50
 # The nodes a pass moved are re-swept among themselves once they are at most this share.
@@ -240,12 +243,24 @@ def _touches(inadmissible, i, j, k, c, oi, oj, ok, wx, wy, wt):
             or inadmissible[t1, a0, b0] or inadmissible[t1, a0, b1] or inadmissible[t1, a1, b0] or inadmissible[t1, a1, b1])
 
 
+@njit(cache=True)
+def _first_touch(inadmissible, i, j, k, b, po, pj, pk, pwx, pwy, pwt):
+    """Along control ``b``'s longest step from node ``(k, i, j)``, the first of its poses after
+    each of ``po.shape[0]`` equal parts (tables as :func:`feet`'s, one per part) whose cell has
+    an inadmissible corner of positive weight, counted from 1; ``po.shape[0] + 1`` if none."""
+    for q in range(po.shape[0]):
+        if _touches(inadmissible, i, j, k, b, po[q], pj[q], pk[q], pwx[q], pwy[q], pwt[q]):
+            return q + 1
+    return po.shape[0] + 1
+
+
 @njit(parallel=True, cache=True)
-def wall_nodes(inadmissible, ghost, near, oi, oj, ok, wx, wy, wt):
+def wall_nodes(inadmissible, ghost, near, po, pj, pk, pwx, pwy, pwt):
     """The nodes whose steps :func:`wall_steps` checks: the ghosts, and the admissible nodes with
-    a step whose foot's cell has an inadmissible corner (only those ``near`` one can have)."""
+    a step that passes a cell with an inadmissible corner (only those ``near`` one can have;
+    ``po, ...`` as :func:`_first_touch`'s)."""
     nt, nx, ny = inadmissible.shape
-    nc = oi.shape[1]
+    nc = po.shape[2]
     out = np.zeros(inadmissible.shape, np.bool_)
     for kk in prange(nt * nx):
         k = kk // nx
@@ -255,40 +270,54 @@ def wall_nodes(inadmissible, ghost, near, oi, oj, ok, wx, wy, wt):
                 out[k, i, j] = True
             elif near[k, i, j] and not inadmissible[k, i, j]:
                 for c in range(nc):
-                    if _touches(inadmissible, i, j, k, c, oi, oj, ok, wx, wy, wt):
+                    if _first_touch(inadmissible, i, j, k, c, po, pj, pk, pwx, pwy, pwt) <= po.shape[0]:
                         out[k, i, j] = True
                         break
     return out
 
 
 @njit(parallel=True, cache=True)
-def wall_steps(nodes, inadmissible, xg, yg, theta, controls, durations, first, oi, oj, ok, wx, wy, wt, depth,
+def wall_steps(nodes, inadmissible, xg, yg, theta, controls, durations, parts, first, po, pj, pk, pwx, pwy, pwt, depth,
                bounds, edges, footprint, radius, W, d, reach):
     """``blocked[q, c]``: the scheme may not take step ``c`` (``controls[c]`` for
     ``durations[c]``) from node ``nodes[q]``; the last column: the node is a ghost.
 
-    From an admissible node, a step whose foot's cell has an inadmissible corner is blocked if
-    its motion collides (checked exactly, as the environment does,
-    :func:`planners.geometry.first_contact`); steps whose cells are wholly admissible are not
-    checked, and only the first ``first`` steps are: the others count as blocked (the short steps, which only factored nodes take: see
+    From an admissible node, a step that passes a cell with an inadmissible corner (at a pose
+    after each ``1 / parts[c]`` of it, see :func:`_first_touch`: a long step can jump an
+    obstacle whose far side is admissible) is blocked if its motion collides (checked exactly, as the
+    environment does, :func:`planners.geometry.first_contact`); steps whose cells are wholly
+    admissible are not checked, and only the first ``first`` steps are: the others count as blocked (the short steps, which only factored nodes take: see
     ``SemiLagrangian.factor``). From a ghost (inadmissible), a step is blocked unless it ends
-    admissible and, run backwards from its end, stays clear for all but ``depth`` of it."""
+    admissible and, run backwards from its end, stays clear for all but ``depth`` of it.
+
+    Column ``c`` drives control ``c % n`` of the ``n = po.shape[2]`` controls, whose longest
+    step ``po, ...`` divides into equal parts: each step of a control from a node is the start
+    of its longest, ``parts[c]`` of those parts, so one walk along the longest and one exact
+    check give every step's answer."""
     n = nodes.shape[0]
     nc = controls.shape[0]
+    n_controls = po.shape[2]
     blocked = np.zeros((n, nc + 1), np.bool_)
     for q in prange(n):
         k, i, j = nodes[q, 0], nodes[q, 1], nodes[q, 2]
         x, y, th = xg[i], yg[j], theta[k]
         ghost = inadmissible[k, i, j]
         blocked[q, nc] = ghost
+        if not ghost:
+            for b in range(n_controls):
+                touch = _first_touch(inadmissible, i, j, k, b, po, pj, pk, pwx, pwy, pwt)
+                longest = 0.0  # the longest step checked: one that passes a touching cell
+                for c in range(b, min(nc, first), n_controls):
+                    if touch <= parts[c]:
+                        longest = max(longest, durations[c])
+                contact = np.inf
+                if longest > 0.0:
+                    contact = first_contact(x, y, th, controls[b, 0], controls[b, 1], longest, bounds, edges, footprint, radius, W, d, reach)
+                for c in range(b, nc, n_controls):
+                    blocked[q, c] = c >= first or (touch <= parts[c] and contact <= durations[c])
+            continue
         for c in range(nc):
             v, w, t = controls[c, 0], controls[c, 1], durations[c]
-            if not ghost:
-                if c >= first:
-                    blocked[q, c] = True
-                elif _touches(inadmissible, i, j, k, c, oi, oj, ok, wx, wy, wt):
-                    blocked[q, c] = first_contact(x, y, th, v, w, t, bounds, edges, footprint, radius, W, d, reach) < np.inf
-                continue
             ex, ey, et = flow_pose(x, y, th, v, w, t, W, d)
             if clearance(ex, ey, et, bounds, edges, footprint, radius) <= CONTACT:
                 blocked[q, c] = True
@@ -626,7 +655,7 @@ class SemiLagrangian:
     name = "semi_lagrangian"
 
     def __init__(self, problem, grid: Grid, mask: np.ndarray, cost_rate: np.ndarray, tau_cells: float,
-                 aligned: bool, threads: int, tol: float, large: float, unreachable: float, backup_steps: int = 1):
+                 aligned: bool, threads: int, tol: float, large: float, unreachable: float, backup_steps: int = BACKUP_STEPS):
         car = problem.car
         self.grid = grid
         steps = step_times(car, grid, tau_cells)
@@ -638,6 +667,12 @@ class SemiLagrangian:
         self.cost = np.concatenate([f * steps * cost_rate for f in factors])
         parts = [feet(car, grid, f * steps) for f in factors]
         self.tables = tuple(np.ascontiguousarray(np.concatenate([p[q] for p in parts], axis=1)) for q in range(6))
+        # where each control's longest step passes: its poses after each half cell of travel
+        # (of the heading, turning in place); each step is the first parts[c] of them
+        n = math.ceil(2 * tau_cells * max(factors))
+        path = [feet(car, grid, max(factors) * steps * m / n) for m in range(1, n + 1)]
+        self.path = tuple(np.ascontiguousarray(np.stack([p[q] for p in path])) for q in range(6))
+        self.parts = np.repeat(np.array(factors) * n / max(factors), len(car.control_set)) + 1e-9
         self.n_base = backup_steps * len(car.control_set)
         self.aligned = aligned
         self.threads = threads
@@ -647,14 +682,15 @@ class SemiLagrangian:
         self.ghost = ghost_nodes(inadmissible)
         self.thin_mask = thin_stencil_nodes(inadmissible, *parts[0])
         # the steps next to walls, checked exactly (see wall_steps)
-        oi, oj, ok = self.tables[:3]
-        reach = [np.abs(o).max() + 1 for o in (ok, oi, oj)]  # how far a foot's cell reaches
-        checked = wall_nodes(inadmissible, self.ghost, dilate(inadmissible, reach), *self.tables)
+        oi, oj, ok = self.path[:3]
+        reach = [np.abs(o).max() + 1 for o in (ok, oi, oj)]  # how far the cells a step passes reach
+        checked = wall_nodes(inadmissible, self.ghost, dilate(inadmissible, reach), *self.path)
         self.walls = np.where(checked, np.cumsum(checked).reshape(checked.shape) - 1, -1).astype(np.int32)
         self.inadmissible = inadmissible
+        self.durations = np.concatenate([f * steps for f in factors])  # column c drives control c % n for this long
         self._wall_args = (inadmissible, grid.x, grid.y, grid.theta, np.tile(car.control_set, (len(factors), 1)),
-                           np.concatenate([f * steps for f in factors]))
-        self._wall_tail = (*self.tables, GHOST_DEPTH * self.tau / tau_cells, *problem.geometry.motion_args)
+                           self.durations, self.parts)
+        self._wall_tail = (*self.path, GHOST_DEPTH * self.tau / tau_cells, *problem.geometry.motion_args)
         # the full steps here; the short ones of the nodes factoring chooses, there
         self.blocked = wall_steps(np.argwhere(checked).astype(np.int64), *self._wall_args, self.n_base, *self._wall_tail)
         # a ghost none of whose steps counts stays an obstacle node; the others start unreached

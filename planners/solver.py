@@ -27,14 +27,14 @@ from .grid import Grid
 from .paper_scheme import PaperScheme
 from .problem import Problem
 from .seeding import initial_values
-from .semi_lagrangian import SETTLED_GROWTH, SemiLagrangian
+from .semi_lagrangian import BACKUP_STEPS, SETTLED_GROWTH, SemiLagrangian
 from .solve_info import SolveInfo
 from .value_function import ValueFunction
 from .workspace import Workspace
 
 SCHEMES = ("semi_lagrangian", "paper")
 # Raised whenever a solve with the same arguments gives different numbers (cached files are keyed by it).
-SOLVER_VERSION = 11
+SOLVER_VERSION = 12
 # The "large number" admissible nodes start from, and the value above which a node counts as
 # unreachable: stencils that mix in the large number stay far above any true time.
 LARGE = 1e6
@@ -59,7 +59,7 @@ def solve(
     max_iterations: int = 2000,
     seed_horizon: float | None = None,
     tau_cells: float = 2.0,
-    backup_steps: int = 1,
+    backup_steps: int | None = None,
     factor_horizon: float | None = None,
     energy_weight: float = 0.0,
     threads: int | None = None,
@@ -91,12 +91,13 @@ def solve(
         ``energy_weight``.
     tau_cells : float
         Semi-Lagrangian step: the fastest control moves this many cells in one step.
-    backup_steps : int
+    backup_steps : int, optional
         Semi-Lagrangian: each update takes the least over each control's step and its multiples
         up to this many (the expert's lookahead takes 1 to 3): a longer step follows the exact
-        flow where a chain of short ones interpolates at every cell. 3 took the blocked starts
-        next to obstacles from p90 1.024-1.047 to 0.992-1.006 of the best path known
-        (``benchmarks/bench_truth.py``) at about twice the time per pass.
+        flow past an obstacle where a chain of short ones interpolates at every cell, mixing
+        corners the car cannot reach alike. Default ``BACKUP_STEPS`` (3): against 1, the blocked
+        starts next to obstacles went from p90 1.024-1.047 to 0.992-1.006 of the best path known
+        (``benchmarks/bench_truth.py``) at about twice the time per pass. Only 1 with ``"paper"``.
     factor_horizon : float, optional
         Semi-Lagrangian: at the nodes not seeded whose free-space time ``u0`` to the goal is at
         most this, interpolate ``u - u0`` instead of ``u`` (``u0`` exact at each foot) and try
@@ -131,10 +132,12 @@ def solve(
         raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
     _check_number("tol", tol, low=0.0)
     _check_number("tau_cells", tau_cells, low=0.0)
+    if backup_steps is None:
+        backup_steps = BACKUP_STEPS if scheme == "semi_lagrangian" else 1
     if isinstance(backup_steps, bool) or not isinstance(backup_steps, (int, np.integer)) or backup_steps < 1:
         raise ValueError(f"backup_steps must be an integer >= 1, got {backup_steps!r}")
     if backup_steps != 1 and scheme != "semi_lagrangian":
-        raise ValueError("backup_steps needs scheme='semi_lagrangian'")
+        raise ValueError(f"backup_steps={backup_steps!r} needs scheme='semi_lagrangian' (the paper's scheme takes one step)")
     if factor_horizon is None:
         factor_horizon = FACTOR_HORIZON if goal.is_point else 0.0
     if not (isinstance(factor_horizon, (int, float, np.floating)) and not isinstance(factor_horizon, bool) and factor_horizon >= 0):

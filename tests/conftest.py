@@ -1,5 +1,6 @@
 import os
 
+import numba
 import numpy as np
 import pytest
 
@@ -23,6 +24,14 @@ def _value_function_cache(tmp_path_factory):
     mp.setenv("MINARI_DATASETS_PATH", str(tmp_path_factory.mktemp("minari")))
     yield
     mp.undo()
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _threads_per_worker():
+    """The pytest-xdist workers share the cores: a numba thread per core each, not one per core
+    for each of them (they would take turns on the same cores)."""
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    numba.set_num_threads(max(1, min(numba.config.NUMBA_NUM_THREADS, (os.cpu_count() or 1) // workers)))
 
 
 @pytest.fixture(scope="session")

@@ -298,11 +298,11 @@ def test_obstacle_course_times_are_times_and_thin_fronts_are_reached():
     hundreds of nodes next to the walls; what is left are single nodes in pockets of the grid's
     configuration space too small for any stencil. A pose in the 0.2-wide passage, sideways, whose
     stencils all touch the obstacles, gets a time a collision-free rollout achieves. (At
-    101 x 101 x 72, where the passage is ten cells wide; the map's own grid is finer.)"""
+    101 x 101 x 72, where the passage is ten cells wide; the map's own grid is finer. The first
+    goal only: a solve each, and the slowest test of the run with all three.)"""
     env = gym.make("HJCar-v0", grid_shape=(101, 101, 72)).unwrapped
-    for goal_id in range(len(env.goals)):
-        u = env.value_function(goal_id).values
-        assert np.count_nonzero(u[np.isfinite(u)] > 5.0) <= 5
+    u = env.value_function(0).values
+    assert np.count_nonzero(u[np.isfinite(u)] > 5.0) <= 5
     # in the passage between the bar (x <= -0.1) and the wall (x >= 0.1), across it
     _, info = env.reset(options={"start": (0.0, 0.15, 0.0), "goal_index": 0})
     start = info["state"]

@@ -788,12 +788,13 @@ def test_each_control_steps_two_cells_of_the_rear_axle_or_the_heading():
 
 def test_steps_beside_obstacles_are_blocked_where_shapely_sees_them_collide():
     """The scheme's steps next to obstacles (``semi_lagrangian.wall_steps``) against shapely on
-    200 poses of each motion: from an admissible node, a step whose foot's cell has an
-    inadmissible corner is blocked if and only if it collides; from a ghost (an inadmissible node
-    sharing a cell with an admissible one), a step counts only if it ends clear and is clear for
-    all but ``GHOST_DEPTH`` cells of its travel."""
+    200 poses of each motion from 150 nodes, for every column (each control's step, its double and triple,
+    and the half and quarter steps of factored nodes): from an admissible node a step is
+    blocked if and only if it collides; from a ghost (an inadmissible node sharing a cell with
+    an admissible one), a step counts only if it ends clear and is clear for all but
+    ``GHOST_DEPTH`` cells of its travel."""
     from planners.car import running_cost
-    from planners.semi_lagrangian import GHOST_DEPTH, STEPS, SemiLagrangian, step_times
+    from planners.semi_lagrangian import GHOST_DEPTH, SemiLagrangian
 
     car = Car()
     post = ((0.36, 0.49), (0.38, 0.49), (0.38, 0.51), (0.36, 0.51))
@@ -801,26 +802,24 @@ def test_steps_beside_obstacles_are_blocked_where_shapely_sees_them_collide():
     problem = Problem(car, Workspace(obstacles=(post, bar)), Goal(0.5, 0.5, 0.0))
     grid = Grid((41, 41, 24), (0.1, 0.9), (0.2, 0.9))  # the walls far outside it
     mask = problem.admissible_mask(grid)
-    scheme = SemiLagrangian(problem, grid, mask, running_cost(car.control_set, 0.0), 2.0, True, 1, 1e-6, 1e6, 1e3)
+    scheme = SemiLagrangian(problem, grid, mask, running_cost(car.control_set, 0.0), 2.0, True, 1, 1e-6, 1e6, 1e3, 3)
     scheme.factor(problem, np.inf)  # every node factored: the short steps checked too
     inadmissible = ~mask.transpose(2, 0, 1)
-    oi, oj, ok, wx, wy, wt = scheme.tables
-    nt, nx, ny = inadmissible.shape
-    n_base = len(car.control_set)
+    n_controls = len(car.control_set)
+    assert scheme.durations.shape == (5 * n_controls,)  # steps of 1, 2, 3, 1/2 and 1/4
     # the grid's cell size bounds how far a corner moves between shapely's poses: 0.3 mm
     tol = 3e-4
     nodes = np.argwhere(scheme.walls >= 0)
     rng = np.random.default_rng(0)
     seen = {"blocked": 0, "clear": 0, "ghost blocked": 0, "ghost clear": 0}
-    for q in rng.permutation(len(nodes))[:400]:
+    for q in rng.permutation(len(nodes))[:150]:
         k, i, j = nodes[q]
         state = np.array([grid.x[i], grid.y[j], grid.theta[k]])
         ghost = inadmissible[k, i, j]
         # a ghost none of whose steps counts stays an obstacle node
         assert scheme.ghost[k, i, j] == (ghost and not scheme.blocked[scheme.walls[k, i, j], :-1].all())
-        for c in range(oi.shape[1]):
-            control = car.control_set[c % n_base]
-            t = STEPS[c // n_base] * step_times(car, grid, 2.0)[c % n_base]
+        for c in range(len(scheme.durations)):
+            control, t = car.control_set[c % n_controls], scheme.durations[c]
             blocked = scheme.blocked[scheme.walls[k, i, j], c]
             if ghost:
                 depth = GHOST_DEPTH * scheme.tau / 2.0
@@ -833,16 +832,9 @@ def test_steps_beside_obstacles_are_blocked_where_shapely_sees_them_collide():
                     assert end_clear and late > 0, (state, control, t)
                 seen["ghost blocked" if blocked else "ghost clear"] += 1
                 continue
-            a0, b0 = i + oi[k, c], j + oj[k, c]
-            a1, b1 = a0 + (wx[k, c] > 0), b0 + (wy[k, c] > 0)
-            t0 = (k + ok[k, c]) % nt
-            t1 = (t0 + (wt[k, c] > 0)) % nt
-            if a0 < 0 or a1 >= nx or b0 < 0 or b1 >= ny:
-                continue
-            touches = inadmissible[np.ix_([t0, t1], [a0, a1], [b0, b1])].any()
-            if not touches:
-                assert not blocked
-                continue
+            end = car.flow(state, control, t)
+            if not (grid.xlim[0] <= end[0] <= grid.xlim[1] and grid.ylim[0] <= end[1] <= grid.ylim[1]):
+                continue  # leaves the grid: the scheme never takes it
             least = _dense_min_distance(problem, state, control, 0.0, t)
             if blocked:
                 assert least <= tol, (state, control, t, least)

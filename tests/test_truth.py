@@ -99,7 +99,7 @@ def test_verified_time_accepts_a_clear_path_into_the_goal_and_nothing_else(post_
 @pytest.mark.parametrize("start", [(0.1581, 0.7905, 0.2605), (0.0756, 0.7661, 1.8039)])
 def test_starts_whose_free_path_the_post_or_bar_blocks_are_near_ompls_best_path(post_and_bar, start):
     """Where the free path is blocked the scheme alone decides, and the optimal path grazes the
-    post or the bar: within 3% of the shortest collision-free path OMPL finds (an upper bound on
+    post or the bar: within 1.5% of the shortest collision-free path OMPL finds (an upper bound on
     the optimum; steps that graze an obstacle count, checked exactly), and never below the
     free-space time."""
     problem, vf = post_and_bar
@@ -108,7 +108,7 @@ def test_starts_whose_free_path_the_post_or_bar_blocks_are_near_ompls_best_path(
     found = best_path(problem, start, time_limit=2.0, seed=0)
     u = vf.time_to_go(*start)
     lower = float(free_space_time(problem.car, start, problem.goal.pose))
-    assert lower <= u <= 1.03 * found.length, (lower, u, found.length)
+    assert lower <= u <= 1.015 * found.length, (lower, u, found.length)
 
 
 def test_no_path_through_a_thin_wall():
@@ -132,29 +132,30 @@ def test_no_path_through_a_thin_wall():
     assert (u >= around).all(), (u / around).min()
 
 
-@pytest.mark.slow  # a second solve of the scene, at about twice the cost per pass
-def test_longer_backups_bring_blocked_starts_to_ompls_best_path_and_keep_the_exact_values(post_and_bar):
-    """``backup_steps=3`` adds each control's two- and three-step backups to the update: every
-    node the default reaches is reached, the values fall (more candidates; a few nodes in a
-    corner of the box, where stencils lean on the walls, rise by milliseconds: 4 of 637,000 on
-    this grid), stay above the free-space time, come within 1.5% of the shortest path OMPL finds
-    where the post or the bar blocks the free path (the default's within 3%), and keep the exact
-    time where the free path is clear."""
+@pytest.mark.slow  # a second solve of the scene
+def test_one_step_backups_reach_the_same_nodes_from_above_and_stay_within_3_percent_of_ompl(post_and_bar):
+    """``backup_steps=1`` (each control's step alone, without its double and triple) takes
+    candidates away from every update: it reaches the nodes the default reaches, its values lie
+    above the default's (a few nodes in a corner of the box, where stencils lean on the walls,
+    by milliseconds below: 4 of 637,000 on this grid), above the free-space time, within 3% of
+    the shortest path OMPL finds where the post or the bar blocks the free path (the default's
+    within 1.5%), and keep the exact time where the free path is clear."""
     problem, vf = post_and_bar
     car, goal = problem.car, tuple(problem.goal.pose)
-    longer = solve(car, vf.grid, goal=goal, workspace=problem.workspace, quiet=True, backup_steps=3)
-    assert longer.info.extra["backup_steps"] == 3
-    finite = np.isfinite(vf.values)
-    assert np.all(np.isfinite(longer.values[finite]))
-    rise = longer.values[finite] - vf.values[finite]
+    assert vf.info.extra["backup_steps"] == 3
+    single = solve(car, vf.grid, goal=goal, workspace=problem.workspace, quiet=True, backup_steps=1)
+    assert single.info.extra["backup_steps"] == 1
+    finite = np.isfinite(single.values)
+    assert np.all(np.isfinite(vf.values[finite]))
+    rise = vf.values[finite] - single.values[finite]
     assert np.count_nonzero(rise > 1e-9) <= 10 and rise.max() < 0.02, (np.count_nonzero(rise > 1e-9), rise.max())
-    assert np.mean(rise < -1e-6) > 0.1  # and they do fall: not the same values
+    assert np.mean(rise < -1e-6) > 0.1  # and they do differ: not the same values
     for start in [(0.1581, 0.7905, 0.2605), (0.0756, 0.7661, 1.8039)]:
         start = np.array(start)
         found = best_path(problem, start, time_limit=2.0, seed=0)
-        u = longer.time_to_go(*start)
+        u = single.time_to_go(*start)
         lower = float(free_space_time(car, start, problem.goal.pose))
-        assert lower <= u <= 1.015 * found.length, (lower, u, found.length)
+        assert lower <= u <= 1.03 * found.length, (lower, u, found.length)
     rng = np.random.default_rng(0)
     rel = []
     while len(rel) < 40:
@@ -162,6 +163,6 @@ def test_longer_backups_bring_blocked_starts_to_ompls_best_path_and_keep_the_exa
         if problem.admissible(*s) and problem.rows_clear(s, free_space_path(car, s, np.array(goal))):
             t = float(free_space_time(car, s, np.array(goal)))
             if t > 0.2:
-                rel.append(longer.time_to_go(*s) / t - 1)
+                rel.append(single.time_to_go(*s) / t - 1)
     rel = np.array(rel)
     assert rel.mean() <= 0.005 and np.percentile(rel, 95) <= 0.015 and rel.min() >= -0.005, (rel.mean(), rel.min())
