@@ -14,7 +14,7 @@ from planners.policy import exact_candidates, expert_control, expert_controls
 
 from hjenv.car_env import HJCarEnv
 
-RECENT_STEPS = 16  # the poses the expert remembers per VecEnv index, against loops
+RECENT_STEPS = 32  # the poses the expert remembers per VecEnv index, against loops
 
 
 def base_env(env) -> HJCarEnv:
