@@ -25,6 +25,7 @@ import numba
 import numpy as np
 
 from bench_truth import SCENES, solve_at, solve_options, summary, truth
+from planners.atomic import atomic_write
 
 
 def main(argv=None) -> None:
@@ -45,6 +46,9 @@ def main(argv=None) -> None:
           f"threads {numba.get_num_threads()}, {time.strftime('%Y-%m-%d %H:%M')}")
     cache = json.loads(args.truth_cache.read_text()) if args.truth_cache.exists() else {}
     rows = truth(args.scenario, args.starts, args.time_limit, args.seed, cache)
+    args.truth_cache.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_write(args.truth_cache) as f:  # the queries this run made, for the next
+        f.write(json.dumps(cache).encode())
     blocked = ~np.array([r["clear"] for r in rows])
     starts = np.array([r["start"] for r in rows])[blocked]
     best = np.array([np.inf if r["upper"] is None else r["upper"] for r in rows])[blocked]

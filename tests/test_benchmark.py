@@ -138,3 +138,26 @@ def test_truth_script_runs_tiny_and_checks_its_rollouts(tmp_path):
     assert len(cache) == 5  # --quick's random starts (post_and_bar has no named ones)
     bad = subprocess.run(args[:-1] + ["tau_cells"], capture_output=True, text=True, timeout=60, cwd=tmp_path)
     assert bad.returncode != 0 and "--option must be NAME=VALUE" in bad.stderr
+
+
+def test_refinement_script_runs_tiny_and_sets_each_grid_against_the_finest(tmp_path):
+    """bench_refinement on the post and bar at two small grids: a row per grid, the finest one's
+    ratios exactly 1, the coarser one's finite; OMPL's answers cached per start; one grid is a
+    usage error."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    pytest.importorskip("ompl")
+    script = Path(__file__).parents[1] / "benchmarks" / "bench_refinement.py"
+    args = [sys.executable, str(script), "--scenario", "post_and_bar", "--grids", "31x31x16", "41x41x24", "--starts", "3",
+            "--time-limit", "0.5", "--truth-cache", str(tmp_path / "cache.json")]
+    out = subprocess.run(args, capture_output=True, text=True, timeout=600, check=True, cwd=tmp_path).stdout
+    rows = [line.split("|")[1:-1] for line in out.splitlines() if line.startswith("| 31x31x16 |") or line.startswith("| 41x41x24 |")]
+    assert [r[0].strip() for r in rows] == ["31x31x16", "41x41x24"]
+    assert rows[1][2].strip() == "1.0000 / 1.0000 / 1.0000"
+    coarse = [float(v) for v in rows[0][2].split("/")]
+    assert all(np.isfinite(coarse)) and coarse[1] <= coarse[0] <= coarse[2]
+    assert len(json.loads((tmp_path / "cache.json").read_text())) == 3
+    bad = subprocess.run(args[:6] + args[7:], capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    assert bad.returncode != 0 and "at least two grids" in bad.stderr
