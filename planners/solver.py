@@ -96,8 +96,9 @@ def solve(
         up to this many (the expert's lookahead takes 1 to 3): a longer step follows the exact
         flow past an obstacle where a chain of short ones interpolates at every cell, mixing
         corners the car cannot reach alike. Default ``BACKUP_STEPS`` (3): against 1, the blocked
-        starts next to obstacles went from p90 1.024-1.047 to 0.992-1.006 of the best path known
-        (``benchmarks/bench_truth.py``) at about twice the time per pass. Only 1 with ``"paper"``.
+        starts of the maps and the post and bar went from p90 1.016-1.047 to 1.005-1.017 of the
+        best path known (``benchmarks/bench_truth.py``, 50 random starts each) at 2-3.6 times
+        the time per pass. Only 1 with ``"paper"``.
     factor_horizon : float, optional
         Semi-Lagrangian: at the nodes not seeded whose free-space time ``u0`` to the goal is at
         most this, interpolate ``u - u0`` instead of ``u`` (``u0`` exact at each foot) and try
