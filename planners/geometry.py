@@ -199,6 +199,19 @@ def clearance(x, y, theta, bounds, edges, footprint, radius):
     return _obstacle_clearance(x, y, c, s, best, edges, footprint, radius)
 
 
+@njit(cache=True)
+def collides(x, y, theta, bounds, edges, footprint, radius):
+    """Whether the footprint at ``(x, y, theta)`` collides: ``clearance(...) <= CONTACT``, without
+    the distances to the obstacles that lie farther than that (most of them, from most poses)."""
+    c, s = math.cos(theta), math.sin(theta)
+    for q in range(footprint.shape[0]):
+        vx = x + c * footprint[q, 0] - s * footprint[q, 1]
+        vy = y + s * footprint[q, 0] + c * footprint[q, 1]
+        if min(vx - bounds[0], bounds[1] - vx, vy - bounds[2], bounds[3] - vy) <= CONTACT:
+            return True
+    return _obstacle_clearance(x, y, c, s, 2.0 * CONTACT, edges, footprint, radius) <= CONTACT
+
+
 @njit(cache=True, inline="always")
 def flow_pose(x, y, theta, v, w, t, W, d):
     """Exact flow of one pose under a constant control (the scalar form of ``Car.flow``)."""

@@ -304,10 +304,12 @@ N_CANDIDATES = 44  # 11 formulas times 4 symmetries
 
 
 @njit(cache=True)
-def reeds_shepp_candidate(x, y, phi, index):
+def reeds_shepp_candidate(x, y, phi, index, limit=np.inf):
     """Candidate ``index`` (``0 <= index < N_CANDIDATES``) of :func:`reeds_shepp_best`'s search:
     ``(ok, length, word, s0, s1, s2, s3, s4)``. Several can tie for the least length (mirror
-    images, for one): a caller that needs every shortest path goes through them all."""
+    images, for one): a caller that needs every shortest path goes through them all. ``ok`` is
+    false where the candidate is longer than ``limit`` (given up on as soon as a part is, see
+    :func:`_rs_family`); one within it comes out as with no limit."""
     fam = index // 4
     sym = index % 4
     sp, cp = math.sin(phi), math.cos(phi)
@@ -318,9 +320,9 @@ def reeds_shepp_candidate(x, y, phi, index):
         bx, by = x, y
     sx = -1.0 if sym == 1 or sym == 3 else 1.0
     sy = -1.0 if sym >= 2 else 1.0
-    ok, w, s0, s1, s2, s3, s4 = _rs_family(fam, sx * bx, sy * by, sx * sy * phi, sx * sy * sp, cp, np.inf)
+    ok, w, s0, s1, s2, s3, s4 = _rs_family(fam, sx * bx, sy * by, sx * sy * phi, sx * sy * sp, cp, limit)
     L = abs(s0) + abs(s1) + abs(s2) + abs(s3) + abs(s4)
-    return ok, L, w + (1 if sy < 0 else 0), sx * s0, sx * s1, sx * s2, sx * s3, sx * s4
+    return ok and L <= limit, L, w + (1 if sy < 0 else 0), sx * s0, sx * s1, sx * s2, sx * s3, sx * s4
 
 
 @njit(cache=True)
@@ -548,3 +550,21 @@ def free_time(x, y, theta, gx, gy, gtheta, dubins, W, d):
     if dubins:
         return dubins_path(px, py, phi)[0] / W
     return reeds_shepp_best(px, py, phi)[0] / W
+
+
+# Slack on the triangle inequality's bounds: the Reeds-Shepp formulas' rounding
+TRIANGLE_SLACK = 1e-9
+
+
+def target_distances(targets: np.ndarray, W: float, d: float) -> np.ndarray:
+    """The free-space time between every two poses of ``targets`` (symmetric: a Reeds-Shepp path
+    run backwards is one), for bounds by the triangle inequality
+    (:func:`planners.seeding.seed_clear_paths`, :func:`planners.semi_lagrangian.free_times`)."""
+    m = len(targets)
+    out = np.zeros((m, m))
+    for a in range(m):
+        for b in range(m):
+            if a != b:
+                px, py, phi = relative_pose(*targets[a], *targets[b], W, d)
+                out[a, b] = reeds_shepp_search(px, py, phi)[0] / W
+    return np.maximum(out, out.T)

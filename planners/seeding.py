@@ -13,9 +13,9 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .geometry import CONTACT, clearance, first_contact, flow_pose
-from .reeds_shepp import (DUBINS_WORDS, N_CANDIDATES, RS_WORDS, dubins_path, free_time_bound, rear_axle_spread,
-                          reeds_shepp_candidate, reeds_shepp_runner_up, relative_pose, segment_control)
+from .geometry import collides, first_contact, flow_pose
+from .reeds_shepp import (DUBINS_WORDS, N_CANDIDATES, RS_WORDS, TRIANGLE_SLACK, dubins_path, free_time_bound, rear_axle_spread,
+                          reeds_shepp_candidate, reeds_shepp_runner_up, relative_pose, segment_control, target_distances)
 
 # A goal set is seeded from the quickest clear path to any of these poses (an upper bound within
 # the sampling), kept fixed within SET_HORIZON of them.
@@ -67,7 +67,7 @@ def _word_probe(x, y, theta, word, s0, s1, s2, s3, s4, bounds, edges, footprint,
             left -= h
             if left <= 0.0:
                 break
-        if clearance(px, py, pt, bounds, edges, footprint, radius) <= CONTACT:
+        if collides(px, py, pt, bounds, edges, footprint, radius):
             return False
     return True
 
@@ -114,7 +114,7 @@ def free_path_time(x, y, theta, gx, gy, gtheta, dubins, horizon, bounds, edges, 
             return time, False  # no other path as short
         # another shortest path (a mirror image, say) may be clear where this one is not
         for index in range(N_CANDIDATES):
-            ok, Lc, wc, c0, c1, c2, c3, c4 = reeds_shepp_candidate(px, py, phi, index)
+            ok, Lc, wc, c0, c1, c2, c3, c4 = reeds_shepp_candidate(px, py, phi, index, L + 2e-9)
             if ok and Lc <= L + 1e-9 and not (wc == word and c0 == s0 and c1 == s1 and c2 == s2 and c3 == s3):
                 if _word_clear(x, y, theta, wc, c0, c1, c2, c3, c4, bounds, edges, footprint, radius, W, d, reach):
                     return time, True
@@ -135,41 +135,60 @@ def free_path_time(x, y, theta, gx, gy, gtheta, dubins, horizon, bounds, edges, 
 
 
 @njit(parallel=True, cache=True)
-def seed_clear_paths(u, fixed, xg, yg, theta, targets, horizon, fixed_within, dubins, bounds, edges, footprint, radius, W, d,
-                     reach):
+def seed_clear_paths(u, fixed, xg, yg, theta, targets, between, horizon, fixed_within, dubins, bounds, edges, footprint,
+                     radius, W, d, reach):
     """At every node not ``fixed`` (laid out ``(theta, x, y)``): the least free-space optimal
     time to a pose of ``targets`` (``(n, 3)``) that is at most ``horizon`` and whose path is
     collision-free. ``u`` becomes the least of itself and that time, and the node is ``fixed``
     where the time is at most ``fixed_within`` (``inf`` for a point goal, whose time it is; a
     target set's is an upper bound). Returns the number of such nodes.
 
-    A target is tried only where a lower bound on its time (:func:`planners.reeds_shepp.free_time_bound`)
-    is within the horizon, and a node only where
-    the rear axles' distance to the first target, less the farthest target's from it, is: most
-    nodes of a map lie far beyond the horizon, and this costs them a few operations."""
+    Targets best first, as :func:`planners.semi_lagrangian.free_times` does: each starts at a
+    lower bound on its time (:func:`planners.reeds_shepp.free_time_bound`), and each time worked
+    out bounds the others by the triangle inequality (``between``: the times between the
+    targets, :func:`planners.reeds_shepp.target_distances`; ``inf`` for none); a target is
+    searched, and its path checked, only while its bound is within the horizon and below the
+    least clear time found, so the result is that of trying every target. A node is tried only
+    where the rear axles' distance to the first target, less the farthest target's from it, is
+    within the horizon: most nodes of a map lie far beyond it, and this costs them a few
+    operations."""
     nt, nx, ny = u.shape
     m = targets.shape[0]
     rx0, ry0, spread = rear_axle_spread(targets, d)
-    slack = 1e-9  # the bounds' rounding: never skip a target the exact test would take
     counts = np.zeros(nt * nx, np.int64)
     for kk in prange(nt * nx):
         k = kk // nx
         i = kk % nx
         c, s = math.cos(theta[k]), math.sin(theta[k])
+        low = np.empty(m)
+        done = np.zeros(m, np.bool_)
         for j in range(ny):
             if fixed[k, i, j]:
                 continue
-            if math.hypot(xg[i] - d * c - rx0, yg[j] - d * s - ry0) - spread > horizon + slack:
+            if math.hypot(xg[i] - d * c - rx0, yg[j] - d * s - ry0) - spread > horizon + TRIANGLE_SLACK:
                 continue
-            best = np.inf
             for q in range(m):
+                low[q] = free_time_bound(xg[i], yg[j], c, s, theta[k], targets[q, 0], targets[q, 1], targets[q, 2], W, d) - TRIANGLE_SLACK
+                done[q] = False
+            best = np.inf
+            while True:
+                q, least = -1, np.inf
+                for r in range(m):
+                    if not done[r] and low[r] < least:
+                        q, least = r, low[r]
                 limit = min(horizon, best)
-                if free_time_bound(xg[i], yg[j], c, s, theta[k], targets[q, 0], targets[q, 1], targets[q, 2], W, d) > limit + slack:
-                    continue
+                if q < 0 or least > limit:
+                    break
+                done[q] = True
                 t, clear = free_path_time(xg[i], yg[j], theta[k], targets[q, 0], targets[q, 1], targets[q, 2], dubins,
                                           limit, bounds, edges, footprint, radius, W, d, reach)
                 if clear and t < best:
                     best = t
+                # where the search found no path within the limit, the limit bounds the time
+                known = t if t < np.inf else limit
+                for r in range(m):
+                    if not done[r]:
+                        low[r] = max(low[r], known - between[q, r] - TRIANGLE_SLACK)
             if best < np.inf:
                 if best < u[k, i, j]:
                     u[k, i, j] = best
@@ -194,9 +213,11 @@ def initial_values(problem, grid, mask: np.ndarray, u: np.ndarray, fixed: np.nda
     fixed[target] = True
     seeded = 0
     if horizon > 0:
-        args = (car.controls == "dubins", *problem.geometry.motion_args)
+        dubins = car.controls == "dubins"
+        args = (dubins, *problem.geometry.motion_args)
         if goal.is_point:
-            seeded = int(seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, goal.pose[None, :], float(horizon), np.inf, *args))
+            seeded = int(seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, goal.pose[None, :], np.zeros((1, 1)), float(horizon),
+                                          np.inf, *args))
         else:
             # A set: the quickest clear path to any of its sampled poses, an upper bound (0.3% on
             # the maps' (0.02, 0.1) sets; looser for wide ones, whose headings the samples do
@@ -205,7 +226,10 @@ def initial_values(problem, grid, mask: np.ndarray, u: np.ndarray, fixed: np.nda
             # may improve on: the time to the centre alone left the parking slot's start 4.5%
             # high, the sampled poses 0.3%.
             targets = np.ascontiguousarray(goal.samples(n_ring=SET_RING, shrink=SET_SHRINK))
-            seeded = int(seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, targets, float(horizon), SET_HORIZON, *args))
+            # (Dubins times are not symmetric: no bounds between its targets)
+            between = np.full((len(targets), len(targets)), np.inf) if dubins else target_distances(targets, car.W, car.d)
+            seeded = int(seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, targets, between, float(horizon), SET_HORIZON,
+                                          *args))
     if not (u < 1e3).any():
         # A point goal between nodes and nothing seeded: zero at its nearest node, as the paper does.
         i, j, k = grid.nearest(goal.x, goal.y, goal.theta)

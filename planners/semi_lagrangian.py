@@ -39,7 +39,8 @@ from numba import njit, prange
 from .geometry import CONTACT, clearance, first_contact, flow_pose
 from .grid import Grid
 from .interpolation import BIG, REACHABLE
-from .reeds_shepp import N_CANDIDATES, free_time_bound, rear_axle_spread, reeds_shepp_least, reeds_shepp_search, relative_pose
+from .reeds_shepp import (N_CANDIDATES, TRIANGLE_SLACK, free_time_bound, rear_axle_spread, reeds_shepp_least, reeds_shepp_search,
+                          relative_pose, target_distances)
 from .seeding import SET_RING, SET_SHRINK
 
 MIN_ADMISSIBLE_WEIGHT = 0.5  # feet next to walls, see _interpolate_admissible
@@ -68,29 +69,51 @@ ORDERS = [(si, sj, sk) for si in (1, -1) for sj in (1, -1) for sk in (1, -1)]
 
 
 @njit(parallel=True, cache=True, fastmath=False)
-def semi_lagrangian_sweep(u, fixed, cost, n_base, rows, corr, u0, walls, blocked, limit, oi, oj, ok, wx, wy, wt, si, sj, sk, nchunks):
+def semi_lagrangian_sweep(u, fixed, cost, n_base, rows, corr, u0, walls, blocked, limit, oi, oj, ok, wx, wy, wt, in_row, n_in_row,
+                          bits, si, sj, sk, nchunks):
     """``u(s) = min_c [cost_c + I[u](Phi_c(s, tau))]`` with trilinear ``I``, one pass.
 
     The foot of the characteristic from node ``(k, i, j)`` under control ``c`` is the node offset
     ``(ok, oi, oj)[k, c]`` plus the fractions ``(wt, wx, wy)[k, c]`` of a cell: the exact flow is
-    translation invariant, so these depend on the heading slice and the control only.
+    translation invariant, so these depend on the heading slice and the control only, and each
+    control's values along a row ``(k, i, :)`` are one stencil over the rows its feet read
+    (:func:`_row_least`, which the compiler turns into vector instructions), leaving out each
+    node's blocked steps (``bits``, see :func:`step_bits`). Read before the row is swept, those
+    rows hold what the node-by-node update reads, except the row itself: the controls whose feet
+    read it (``in_row[k, :n_in_row[k]]``, see :func:`in_row_controls`) are taken again node by
+    node in the sweep's order. Factored nodes and ghosts (``SCALAR`` set in ``bits``) and nodes
+    with no whole stencil reached take the node-by-node update (:func:`_semi_lagrangian_node`)
+    whole. Every node's update is thus the one a node-by-node pass in the same order gives.
     """
     nt, nx, ny = u.shape
     res = np.zeros(nchunks)
     for ch in prange(nchunks):
         k0 = ch * nt // nchunks
         k1 = (ch + 1) * nt // nchunks
+        least = np.empty(ny)
         r = 0.0
         for kk in range(k1 - k0):
             k = k0 + kk if sk > 0 else k1 - 1 - kk
             for ii in range(nx):
                 i = ii if si[k] > 0 else nx - 1 - ii
+                _row_least(u, cost, n_base, oi, oj, ok, wx, wy, wt, bits, k, i, least)
                 for jj in range(ny):
                     j = jj if sj[k] > 0 else ny - 1 - jj
                     if fixed[k, i, j]:
                         continue
                     old = u[k, i, j]
-                    best = _semi_lagrangian_node(u, fixed, cost, n_base, rows, corr, u0, walls, blocked, limit, oi, oj, ok, wx, wy, wt, k, i, j)
+                    if bits[k, i, j] & SCALAR or not least[j] < REACHABLE:
+                        best = _semi_lagrangian_node(u, fixed, cost, n_base, rows, corr, u0, walls, blocked, limit, oi, oj, ok, wx, wy, wt, k, i, j)
+                    else:
+                        best = least[j]
+                        for q in range(n_in_row[k]):
+                            c = in_row[k, q]
+                            if bits[k, i, j] & (np.uint64(1) << np.uint64(c)):
+                                continue
+                            inside, a0, a1, b0, b1, t0, t1, fx, fy, ft = _foot_cell(i, j, k, c, oi, oj, ok, wx, wy, wt, nx, ny, nt)
+                            if inside:
+                                best = min(best, _stencil_value(u, cost[c], a0, a1, b0, b1, t0, t1, fx, fy, ft))
+                        best = min(old, best)
                     if best < old:
                         u[k, i, j] = best
                         diff = old - best if old < REACHABLE else np.inf
@@ -98,6 +121,99 @@ def semi_lagrangian_sweep(u, fixed, cost, n_base, rows, corr, u0, walls, blocked
                             r = diff
         res[ch] = r
     return res.max()
+
+
+@njit(cache=True, fastmath=False, inline="always")
+def _stencil_value(u, cost, a0, a1, b0, b1, t0, t1, fx, fy, ft):
+    """``cost`` plus the trilinear interpolation of ``u`` at a foot (as :func:`_foot_cell` gives it)."""
+    g0 = (1.0 - fx) * ((1.0 - fy) * u[t0, a0, b0] + fy * u[t0, a0, b1]) + fx * ((1.0 - fy) * u[t0, a1, b0] + fy * u[t0, a1, b1])
+    g1 = (1.0 - fx) * ((1.0 - fy) * u[t1, a0, b0] + fy * u[t1, a0, b1]) + fx * ((1.0 - fy) * u[t1, a1, b0] + fy * u[t1, a1, b1])
+    return cost + (1.0 - ft) * g0 + ft * g1
+
+
+@njit(cache=True, fastmath=False)
+def _row_least(u, cost, n_base, oi, oj, ok, wx, wy, wt, bits, k, i, least):
+    """``least[j]``: the least over the first ``n_base`` controls not blocked at node ``(k, i,
+    j)`` (bit ``c`` of ``bits``) of :func:`_stencil_value` from it, for every ``j`` (``BIG``
+    where no foot lies inside the grid): for each control one loop along the row over four rows
+    of each of two heading slices, the same arithmetic as the node's."""
+    nt, nx, ny = u.shape
+    least[:] = BIG
+    for c in range(n_base):
+        a0 = i + oi[k, c]
+        fx = wx[k, c]
+        a1 = a0 + 1 if fx > 0.0 else a0
+        if a0 < 0 or a1 >= nx:
+            continue
+        b = oj[k, c]
+        fy = wy[k, c]
+        b1 = b + 1 if fy > 0.0 else b
+        t0 = (k + ok[k, c]) % nt
+        t1 = t0 + 1
+        if t1 == nt:
+            t1 = 0
+        ft = wt[k, c]
+        j0 = max(0, -b)
+        j1 = min(ny, ny - b1)
+        if j1 <= j0:
+            continue
+        # the rows read, offset so that index j reads the foot of node j
+        r00 = u[t0, a0, j0 + b: j1 + b]
+        r01 = u[t0, a0, j0 + b1: j1 + b1]
+        r10 = u[t0, a1, j0 + b: j1 + b]
+        r11 = u[t0, a1, j0 + b1: j1 + b1]
+        s00 = u[t1, a0, j0 + b: j1 + b]
+        s01 = u[t1, a0, j0 + b1: j1 + b1]
+        s10 = u[t1, a1, j0 + b: j1 + b]
+        s11 = u[t1, a1, j0 + b1: j1 + b1]
+        out = least[j0:j1]
+        blocked = bits[k, i, j0:j1]
+        bit = np.uint64(1) << np.uint64(c)
+        cc = cost[c]
+        for q in range(j1 - j0):
+            g0 = (1.0 - fx) * ((1.0 - fy) * r00[q] + fy * r01[q]) + fx * ((1.0 - fy) * r10[q] + fy * r11[q])
+            g1 = (1.0 - fx) * ((1.0 - fy) * s00[q] + fy * s01[q]) + fx * ((1.0 - fy) * s10[q] + fy * s11[q])
+            val = cc + (1.0 - ft) * g0 + ft * g1
+            # np.minimum, not min: the compiler vectorizes it (the same value, as no NaN occurs)
+            out[q] = np.minimum(out[q], BIG if blocked[q] & bit else val)
+
+
+# The bit of step_bits that sends a node to the node-by-node update.
+SCALAR = np.uint64(1) << np.uint64(63)
+
+
+def step_bits(shape, walls, blocked, rows, n_base) -> np.ndarray:
+    """Per node, bit ``c`` set where its step ``c < n_base`` is blocked (see :func:`wall_steps`),
+    and ``SCALAR`` at the factored nodes and the ghosts: what :func:`semi_lagrangian_sweep`
+    reads along a row."""
+    if n_base > 63:
+        raise ValueError(f"at most 63 steps per update fit the step bits, got {n_base} (backup_steps too large)")
+    bits = np.zeros(shape, np.uint64)
+    at = walls >= 0
+    weights = np.uint64(1) << np.arange(n_base, dtype=np.uint64)
+    rows_blocked = blocked[walls[at]]
+    bits[at] = (rows_blocked[:, :n_base].astype(np.uint64) * weights).sum(axis=1, dtype=np.uint64)
+    bits[at] |= np.where(rows_blocked[:, -1], SCALAR, np.uint64(0))
+    bits[rows >= 0] |= SCALAR
+    return bits
+
+
+def in_row_controls(oi, ok, wx, wt, n_base):
+    """For each heading slice ``k``, the first ``n_base`` controls whose feet from a node of row
+    ``(k, i)`` read a node of that row (a corner of positive weight in slice ``k`` and row ``i``),
+    padded with -1, and how many: :func:`semi_lagrangian_sweep` takes them node by node."""
+    nt = oi.shape[0]
+    k = np.arange(nt)[:, None]
+    oi, ok, wx, wt = oi[:, :n_base], ok[:, :n_base], wx[:, :n_base], wt[:, :n_base]
+    reads_slice = ((k + ok) % nt == k) | ((wt > 0) & ((k + ok + 1) % nt == k))
+    reads_row = (oi == 0) | ((wx > 0) & (oi == -1))
+    chosen = reads_slice & reads_row
+    count = chosen.sum(axis=1).astype(np.int64)
+    out = np.full((nt, max(int(count.max()), 1)), -1, np.int64)
+    for k in range(nt):
+        c = np.flatnonzero(chosen[k])
+        out[k, : len(c)] = c
+    return out, count
 
 
 @njit(cache=True, fastmath=False)
@@ -167,13 +283,7 @@ def _semi_lagrangian_node(u, fixed, cost, n_base, rows, corr, u0, walls, blocked
         inside, a0, a1, b0, b1, t0, t1, fx, fy, ft = _foot_cell(i, j, k, c, oi, oj, ok, wx, wy, wt, nx, ny, nt)
         if not inside:
             continue
-        g0 = (1.0 - fx) * ((1.0 - fy) * u[t0, a0, b0] + fy * u[t0, a0, b1]) + fx * (
-            (1.0 - fy) * u[t0, a1, b0] + fy * u[t0, a1, b1]
-        )
-        g1 = (1.0 - fx) * ((1.0 - fy) * u[t1, a0, b0] + fy * u[t1, a0, b1]) + fx * (
-            (1.0 - fy) * u[t1, a1, b0] + fy * u[t1, a1, b1]
-        )
-        val = cost[c] + (1.0 - ft) * g0 + ft * g1
+        val = _stencil_value(u, cost[c], a0, a1, b0, b1, t0, t1, fx, fy, ft)
         if r >= 0:
             val += corr[r, c]
         if val < REACHABLE:
@@ -360,23 +470,6 @@ def _ties(m: int) -> int:
 
 
 TIES = np.array([_ties(m) for m in range(N_CANDIDATES)], dtype=np.int64)
-
-
-# Slack on the triangle inequality's bounds: the Reeds-Shepp formulas' rounding
-TRIANGLE_SLACK = 1e-9
-
-
-def target_distances(targets: np.ndarray, W: float, d: float) -> np.ndarray:
-    """The free-space time between every two poses of ``targets`` (symmetric: a Reeds-Shepp path
-    run backwards is one), for :func:`_time_to_targets`' bounds."""
-    m = len(targets)
-    out = np.zeros((m, m))
-    for a in range(m):
-        for b in range(m):
-            if a != b:
-                px, py, phi = relative_pose(*targets[a], *targets[b], W, d)
-                out[a, b] = reeds_shepp_search(px, py, phi)[0] / W
-    return np.maximum(out, out.T)
 
 
 @njit(cache=True)
@@ -674,6 +767,7 @@ class SemiLagrangian:
         self.path = tuple(np.ascontiguousarray(np.stack([p[q] for p in path])) for q in range(6))
         self.parts = np.repeat(np.array(factors) * n / max(factors), len(car.control_set)) + 1e-9
         self.n_base = backup_steps * len(car.control_set)
+        self.in_row = in_row_controls(self.tables[0], self.tables[2], self.tables[3], self.tables[5], self.n_base)
         self.aligned = aligned
         self.threads = threads
         self.tol = tol
@@ -745,6 +839,7 @@ class SemiLagrangian:
     def start(self) -> None:
         """Call once the initial values are in."""
         self.thin_mask &= ~self.fixed
+        self.bits = step_bits(self.u.shape, self.walls, self.blocked, self.rows, self.n_base)
         self.free_nodes = int((~self.fixed).sum())
         self.node_updates = 0
 
@@ -753,14 +848,14 @@ class SemiLagrangian:
         order = sweep_orders(self.grid, n, self.aligned)
         self.node_updates += self.free_nodes
         if self.strict_from is None:
-            r = semi_lagrangian_sweep(self.u, self.fixed, self.cost, self.n_base, self.rows, self.corr, self.u0, self.walls, self.blocked, self.unreachable, *self.tables, *order, self.threads)
+            r = semi_lagrangian_sweep(self.u, self.fixed, self.cost, self.n_base, self.rows, self.corr, self.u0, self.walls, self.blocked, self.unreachable, *self.tables, *self.in_row, self.bits, *order, self.threads)
             self._reached.append(int(np.count_nonzero(self.u < self.unreachable)))
             if len(self._reached) > CYCLE and self._reached[-1] - self._reached[-1 - CYCLE] <= SETTLED_GROWTH * self.free_nodes:
                 self.u[self.u >= self.unreachable] = BIG
                 self.strict_from = n + 1
             return r, False
         before = self.u.copy()
-        r = semi_lagrangian_sweep(self.u, self.fixed, self.cost, self.n_base, self.rows, self.corr, self.u0, self.walls, self.blocked, self.unreachable, *self.tables, *order, self.threads)
+        r = semi_lagrangian_sweep(self.u, self.fixed, self.cost, self.n_base, self.rows, self.corr, self.u0, self.walls, self.blocked, self.unreachable, *self.tables, *self.in_row, self.bits, *order, self.threads)
         # the nodes still moving, once they are few: loops of nodes leaning on each other
         moving = before - self.u > self.tol
         few = np.count_nonzero(moving) <= SLOW_FRACTION * self.free_nodes

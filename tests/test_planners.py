@@ -573,12 +573,14 @@ def test_grazing_motions_touch_where_shapely_says_they_come_within_contact(contr
 
 
 def test_seeding_skips_only_the_targets_and_nodes_the_exact_test_would_reject():
-    """seed_clear_paths bounds out targets and nodes beyond the horizon before the exact test;
+    """seed_clear_paths bounds out targets and nodes beyond the horizon, and targets beyond the
+    least clear time by the triangle inequality, before the exact test;
     against the plain search (every node, every target) on the parallel-parking slot's goal set:
     the same values and the same fixed nodes."""
     from numba import njit
 
     from hjenv.maps import load_map
+    from planners.reeds_shepp import target_distances
     from planners.seeding import SET_RING, SET_SHRINK, free_path_time, seed_clear_paths
 
     @njit
@@ -607,10 +609,15 @@ def test_seeding_skips_only_the_targets_and_nodes_the_exact_test_would_reject():
     # the set's poses kept fixed within 0.2 s and seeded beyond as the solver does, and all fixed
     for targets, within in ((goal.samples(n_ring=SET_RING, shrink=SET_SHRINK), 0.2), (goal.samples(n_ring=SET_RING, shrink=SET_SHRINK), np.inf),
                             (goal.pose[None, :], np.inf)):
+        targets = np.ascontiguousarray(targets)
         results = []
         for search in (seed_clear_paths, plain):
             u, fixed = np.where(mask, 1e6, np.inf), ~mask
-            search(u, fixed, grid.x, grid.y, grid.theta, np.ascontiguousarray(targets), 0.5, within, False, *args)
+            if search is plain:
+                search(u, fixed, grid.x, grid.y, grid.theta, targets, 0.5, within, False, *args)
+            else:
+                between = target_distances(targets, problem.car.W, problem.car.d)
+                search(u, fixed, grid.x, grid.y, grid.theta, targets, between, 0.5, within, False, *args)
             results.append((u, fixed))
         (u, fixed), (u_plain, fixed_plain) = results
         seeded = mask & (u < 1e6)
@@ -842,3 +849,54 @@ def test_steps_beside_obstacles_are_blocked_where_shapely_sees_them_collide():
                 assert least > 0, (state, control, t)
             seen["blocked" if blocked else "clear"] += 1
     assert min(seen.values()) >= 20, seen
+
+
+def test_a_pass_along_rows_gives_the_node_by_node_pass_bit_for_bit():
+    """``semi_lagrangian_sweep`` takes each control's values along a row at once and the nodes
+    with factor rows, ghosts or no whole stencil one by one; against the plain Gauss-Seidel pass
+    (``_semi_lagrangian_node`` at every node in the same order) beside a post and a bar, with a
+    factored point goal, blocked steps and ghosts, over every pass of a solve in both sweep
+    orders: the same values, bit for bit, pass after pass."""
+    from numba import njit
+
+    from planners.car import running_cost
+    from planners.seeding import initial_values
+    from planners.semi_lagrangian import SemiLagrangian, _semi_lagrangian_node, semi_lagrangian_sweep, sweep_orders
+
+    @njit
+    def plain(u, fixed, cost, n_base, rows, corr, u0, walls, blocked, limit, oi, oj, ok, wx, wy, wt, si, sj, sk):
+        nt, nx, ny = u.shape
+        for kk in range(nt):
+            k = kk if sk > 0 else nt - 1 - kk
+            for ii in range(nx):
+                i = ii if si[k] > 0 else nx - 1 - ii
+                for jj in range(ny):
+                    j = jj if sj[k] > 0 else ny - 1 - jj
+                    if not fixed[k, i, j]:
+                        u[k, i, j] = _semi_lagrangian_node(u, fixed, cost, n_base, rows, corr, u0, walls, blocked, limit,
+                                                           oi, oj, ok, wx, wy, wt, k, i, j)
+
+    car = Car()
+    post = ((0.36, 0.49), (0.38, 0.49), (0.38, 0.51), (0.36, 0.51))
+    bar = ((0.3, 0.59), (0.7, 0.59), (0.7, 0.61), (0.3, 0.61))
+    problem = Problem(car, Workspace(obstacles=(post, bar)), Goal(0.5, 0.5, 0.0))
+    grid = Grid((41, 37, 24), (0.1, 0.9), (0.2, 0.9))
+    mask = problem.admissible_mask(grid)
+    scheme = SemiLagrangian(problem, grid, mask, running_cost(car.control_set, 0.0), 2.0, True, 1, 1e-6, 1e6, 1e3, 3)
+    initial_values(problem, grid, mask, *scheme.node_views(), 0.2)
+    scheme.factor(problem, 0.4)
+    scheme.start()
+    bits = scheme.bits
+    assert (scheme.rows >= 0).sum() > 1000 and (scheme.walls >= 0).sum() > 1000 and scheme.ghost.sum() > 100
+    assert (bits[scheme.rows < 0] & ~np.uint64(1 << 63)).astype(bool).sum() > 1000  # blocked steps on the rows
+    args = (scheme.fixed, scheme.cost, scheme.n_base, scheme.rows, scheme.corr, scheme.u0, scheme.walls, scheme.blocked, 1e3,
+            *scheme.tables)
+    assert scheme.in_row[1].sum() > 0  # controls whose feet read their own row, taken node by node
+    u = scheme.u.copy()
+    for n in range(24):
+        order = sweep_orders(grid, n)
+        expected = u.copy()
+        plain(expected, *args, *order)
+        semi_lagrangian_sweep(u, *args, *scheme.in_row, bits, *order, 1)
+        np.testing.assert_array_equal(u, expected)
+    assert (u < 1e3).sum() > 0.5 * (~scheme.fixed).sum()  # the front has passed most nodes
