@@ -189,11 +189,7 @@ def clearance(x, y, theta, bounds, edges, footprint, radius):
     """Distance from the footprint at ``(x, y, theta)`` to the nearest wall or obstacle; ``<= 0``
     where it touches, overlaps or leaves the walls."""
     c, s = math.cos(theta), math.sin(theta)
-    best = np.inf
-    for q in range(footprint.shape[0]):
-        vx = x + c * footprint[q, 0] - s * footprint[q, 1]
-        vy = y + s * footprint[q, 0] + c * footprint[q, 1]
-        best = min(best, vx - bounds[0], bounds[1] - vx, vy - bounds[2], bounds[3] - vy)
+    best = wall_clearance(x, y, c, s, bounds, footprint)
     if best <= 0.0:
         return best
     return _obstacle_clearance(x, y, c, s, best, edges, footprint, radius)
@@ -204,11 +200,8 @@ def collides(x, y, theta, bounds, edges, footprint, radius):
     """Whether the footprint at ``(x, y, theta)`` collides: ``clearance(...) <= CONTACT``, without
     the distances to the obstacles that lie farther than that (most of them, from most poses)."""
     c, s = math.cos(theta), math.sin(theta)
-    for q in range(footprint.shape[0]):
-        vx = x + c * footprint[q, 0] - s * footprint[q, 1]
-        vy = y + s * footprint[q, 0] + c * footprint[q, 1]
-        if min(vx - bounds[0], bounds[1] - vx, vy - bounds[2], bounds[3] - vy) <= CONTACT:
-            return True
+    if wall_clearance(x, y, c, s, bounds, footprint) <= CONTACT:
+        return True
     return _obstacle_clearance(x, y, c, s, 2.0 * CONTACT, edges, footprint, radius) <= CONTACT
 
 
@@ -304,10 +297,37 @@ def first_contact(x, y, theta, v, w, duration, bounds, edges, footprint, radius,
     then in closed form (:func:`_edges_contact`); the time returned is one at which the
     clearance is at most ``CONTACT``.
     """
-    t_wall = wall_contact(x, y, theta, v, w, duration, bounds, footprint, W, d)
-    if edges.shape[0] == 0:
-        return t_wall
-    end = min(duration, t_wall)
+    c, s = math.cos(theta), math.sin(theta)
+    clear = obstacle_clearance(x, y, c, s, edges, footprint, radius)
+    return contact_from(x, y, theta, v, w, duration, wall_clearance(x, y, c, s, bounds, footprint), clear, bounds, edges,
+                        footprint, radius, W, d, reach)
+
+
+@njit(cache=True)
+def obstacle_clearance(x, y, c, s, edges, footprint, radius):
+    """The footprint's distance to the obstacles at ``(x, y)`` turned by ``(c, s)`` (``<= 0`` on
+    contact, ``inf`` without obstacles)."""
+    return _obstacle_clearance(x, y, c, s, np.inf, edges, footprint, radius) if edges.shape[0] > 0 else np.inf
+
+
+@njit(cache=True, inline="always")
+def wall_clearance(x, y, c, s, bounds, footprint):
+    """The footprint's distance to the walls at ``(x, y)`` turned by ``(c, s)`` (``<= 0``
+    where a vertex leaves them)."""
+    best = np.inf
+    for q in range(footprint.shape[0]):
+        vx = x + c * footprint[q, 0] - s * footprint[q, 1]
+        vy = y + s * footprint[q, 0] + c * footprint[q, 1]
+        best = min(best, vx - bounds[0], bounds[1] - vx, vy - bounds[2], bounds[3] - vy)
+    return best
+
+
+@njit(cache=True)
+def contact_from(x, y, theta, v, w, duration, wall_clear, clear, bounds, edges, footprint, radius, W, d, reach):
+    """:func:`first_contact` given the pose's clearance from the walls (:func:`wall_clearance`)
+    and from the obstacles (``inf`` without any): a caller that checks several motions from one
+    pose works them out once. A motion whose every point moves less than its clearance from the
+    walls (less a margin) cannot reach them, and is spared the closed form."""
     rate = w * W
     c, s = math.cos(theta), math.sin(theta)
     far = 0.0  # the largest vertex distance from the turning centre
@@ -322,7 +342,13 @@ def first_contact(x, y, theta, v, w, duration, bounds, edges, footprint, radius,
             far = max(far, math.hypot(x + c * footprint[q, 0] - s * footprint[q, 1] - cx,
                                       y + s * footprint[q, 0] + c * footprint[q, 1] - cy))
         speed = abs(rate) * far
-    clear = _obstacle_clearance(x, y, c, s, np.inf, edges, footprint, radius)
+    if wall_clear - 2.0 * CONTACT > speed * duration:
+        t_wall = np.inf  # no vertex comes within CONTACT of a wall (they are the extreme points)
+    else:
+        t_wall = wall_contact(x, y, theta, v, w, duration, bounds, footprint, W, d)
+    if edges.shape[0] == 0:
+        return t_wall
+    end = min(duration, t_wall)
     if clear <= CONTACT:
         return 0.0
     if speed == 0.0 or (clear - 0.5 * CONTACT) / speed >= end:

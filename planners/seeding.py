@@ -14,8 +14,9 @@ import numpy as np
 from numba import njit, prange
 
 from .geometry import collides, first_contact, flow_pose
-from .reeds_shepp import (DUBINS_WORDS, N_CANDIDATES, RS_WORDS, TRIANGLE_SLACK, dubins_path, free_time_bound, rear_axle_spread,
-                          reeds_shepp_candidate, reeds_shepp_runner_up, relative_pose, segment_control, target_distances)
+from .reeds_shepp import (DUBINS_WORDS, N_CANDIDATES, RS_WORDS, TIE, TRIANGLE_SLACK, dubins_path, free_time_bound, rear_axle_spread,
+                          reeds_shepp_candidate, reeds_shepp_ties, relative_pose, segment_control,
+                          target_distances)
 
 # A goal set is seeded from the quickest clear path to any of these poses (an upper bound within
 # the sampling), kept fixed within SET_HORIZON of them.
@@ -104,18 +105,18 @@ def free_path_time(x, y, theta, gx, gy, gtheta, dubins, horizon, bounds, edges, 
         letters = DUBINS_WORDS[word]
         l0, l1, l2, l3, l4 = letters[0], letters[1], letters[2], 0, 0
     else:
-        L, word, s0, s1, s2, s3, s4, runner_up = reeds_shepp_runner_up(px, py, phi, horizon * W)
+        L, winner, word, s0, s1, s2, s3, s4, ties = reeds_shepp_ties(px, py, phi, horizon * W)
         time = L / W
         if not time <= horizon:
             return time, False
         if _word_clear(x, y, theta, word, s0, s1, s2, s3, s4, bounds, edges, footprint, radius, W, d, reach):
             return time, True
-        if runner_up > L + 1e-9:
-            return time, False  # no other path as short
         # another shortest path (a mirror image, say) may be clear where this one is not
         for index in range(N_CANDIDATES):
-            ok, Lc, wc, c0, c1, c2, c3, c4 = reeds_shepp_candidate(px, py, phi, index, L + 2e-9)
-            if ok and Lc <= L + 1e-9 and not (wc == word and c0 == s0 and c1 == s1 and c2 == s2 and c3 == s3):
+            if index == winner or not (ties >> index) & 1:
+                continue
+            ok, Lc, wc, c0, c1, c2, c3, c4 = reeds_shepp_candidate(px, py, phi, index, L + 2 * TIE)
+            if ok and Lc <= L + TIE and not (wc == word and c0 == s0 and c1 == s1 and c2 == s2 and c3 == s3):
                 if _word_clear(x, y, theta, wc, c0, c1, c2, c3, c4, bounds, edges, footprint, radius, W, d, reach):
                     return time, True
         return time, False

@@ -36,7 +36,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .geometry import CONTACT, clearance, first_contact, flow_pose
+from .geometry import CONTACT, contact_from, flow_pose, obstacle_clearance, wall_clearance
 from .grid import Grid
 from .interpolation import BIG, REACHABLE
 from .reeds_shepp import (N_CANDIDATES, TRIANGLE_SLACK, free_time_bound, rear_axle_spread, reeds_shepp_least, reeds_shepp_search,
@@ -340,54 +340,84 @@ def thin_stencil_nodes(inadmissible, oi, oj, ok, wx, wy, wt):
 
 
 @njit(cache=True)
-def _touches(inadmissible, i, j, k, c, oi, oj, ok, wx, wy, wt):
-    """Whether control ``c``'s foot from node ``(k, i, j)`` lies inside the grid in a cell with
-    an inadmissible corner of positive weight."""
-    nt, nx, ny = inadmissible.shape
-    inside, a0, a1, b0, b1, t0, t1, _, _, ft = _foot_cell(i, j, k, c, oi, oj, ok, wx, wy, wt, nx, ny, nt)
-    if not inside:
-        return False
-    if ft == 0.0:
-        t1 = t0
-    return (inadmissible[t0, a0, b0] or inadmissible[t0, a0, b1] or inadmissible[t0, a1, b0] or inadmissible[t0, a1, b1]
-            or inadmissible[t1, a0, b0] or inadmissible[t1, a0, b1] or inadmissible[t1, a1, b0] or inadmissible[t1, a1, b1])
-
-
-@njit(cache=True)
-def _first_touch(inadmissible, i, j, k, b, po, pj, pk, pwx, pwy, pwt):
+def _first_touch(boxes, i, j, k, b, po, pj, pk, pwx, pwy, pwt):
     """Along control ``b``'s longest step from node ``(k, i, j)``, the first of its poses after
-    each of ``po.shape[0]`` equal parts (tables as :func:`feet`'s, one per part) whose cell has
-    an inadmissible corner of positive weight, counted from 1; ``po.shape[0] + 1`` if none."""
+    each of ``po.shape[0]`` equal parts (tables as :func:`feet`'s, one per part) whose cell lies
+    inside the grid with an inadmissible corner of positive weight (``boxes``:
+    :func:`corner_boxes`), counted from 1; ``po.shape[0] + 1`` if none."""
+    nt, nx, ny = boxes.shape[1:]
     for q in range(po.shape[0]):
-        if _touches(inadmissible, i, j, k, b, po[q], pj[q], pk[q], pwx[q], pwy[q], pwt[q]):
+        ex = 1 if pwx[q, k, b] > 0.0 else 0
+        ey = 1 if pwy[q, k, b] > 0.0 else 0
+        a0 = i + po[q, k, b]
+        b0 = j + pj[q, k, b]
+        if a0 < 0 or a0 + ex >= nx or b0 < 0 or b0 + ey >= ny:
+            continue
+        et = 1 if pwt[q, k, b] > 0.0 else 0
+        if boxes[4 * et + 2 * ex + ey, (k + pk[q, k, b]) % nt, a0, b0]:
             return q + 1
     return po.shape[0] + 1
 
 
+def touch_cells(po, pj, pk, pwx, pwy, pwt) -> tuple[np.ndarray, np.ndarray]:
+    """The cells that the steps from a node of each heading slice pass (tables as
+    :func:`_first_touch`'s), as node offsets and extents: ``cells[k, :n_cells[k]]`` rows of
+    ``(dt, dx, dy, et, ex, ey)``, the cell spanning ``dt .. dt + et`` (likewise x, y; an extent
+    is 1 where the fraction is positive, so that it holds the corners of positive weight)."""
+    n_parts, nt, nc = po.shape
+    rows = np.stack([pk, po, pj, pwt > 0, pwx > 0, pwy > 0], axis=-1).astype(np.int64)  # (parts, nt, nc, 6)
+    unique = [np.unique(rows[:, k].reshape(-1, 6), axis=0) for k in range(nt)]
+    n_cells = np.array([len(c) for c in unique], np.int64)
+    cells = np.zeros((nt, n_cells.max(), 6), np.int64)
+    for k, c in enumerate(unique):
+        cells[k, : len(c)] = c
+    return cells, n_cells
+
+
+def corner_boxes(inadmissible: np.ndarray) -> np.ndarray:
+    """``boxes[4 et + 2 ex + ey, t, a, b]``: whether a node of the cell spanning ``t .. t + et``
+    (periodic), ``a .. a + ex`` and ``b .. b + ey`` is inadmissible (false where it leaves the grid)."""
+    boxes = np.zeros((8,) + inadmissible.shape, np.bool_)
+    for e in range(8):
+        et, ex, ey = e >> 2, (e >> 1) & 1, e & 1
+        box = inadmissible.copy()
+        if et:
+            box |= np.roll(box, -1, axis=0)
+        if ex:
+            box[:, :-1] |= box[:, 1:].copy()
+        if ey:
+            box[:, :, :-1] |= box[:, :, 1:].copy()
+        boxes[e] = box
+    return boxes
+
+
 @njit(parallel=True, cache=True)
-def wall_nodes(inadmissible, ghost, near, po, pj, pk, pwx, pwy, pwt):
+def wall_nodes(inadmissible, ghost, boxes, cells, n_cells):
     """The nodes whose steps :func:`wall_steps` checks: the ghosts, and the admissible nodes with
-    a step that passes a cell with an inadmissible corner (only those ``near`` one can have;
-    ``po, ...`` as :func:`_first_touch`'s)."""
+    a step that passes a cell inside the grid with an inadmissible corner (of positive weight;
+    ``cells``: :func:`touch_cells`, ``boxes``: :func:`corner_boxes`). One loop along each row per
+    cell, which the compiler vectorizes."""
     nt, nx, ny = inadmissible.shape
-    nc = po.shape[2]
     out = np.zeros(inadmissible.shape, np.bool_)
-    for kk in prange(nt * nx):
-        k = kk // nx
-        i = kk % nx
-        for j in range(ny):
-            if ghost[k, i, j]:
-                out[k, i, j] = True
-            elif near[k, i, j] and not inadmissible[k, i, j]:
-                for c in range(nc):
-                    if _first_touch(inadmissible, i, j, k, c, po, pj, pk, pwx, pwy, pwt) <= po.shape[0]:
-                        out[k, i, j] = True
-                        break
+    for k in prange(nt):
+        for q in range(n_cells[k]):
+            dt, dx, dy, et, ex, ey = cells[k, q, 0], cells[k, q, 1], cells[k, q, 2], cells[k, q, 3], cells[k, q, 4], cells[k, q, 5]
+            t = (k + dt) % nt
+            box = boxes[4 * et + 2 * ex + ey, t]
+            # the nodes from which the whole cell lies inside the grid
+            for i in range(max(0, -dx), min(nx, nx - dx - ex)):
+                row = box[i + dx]
+                hit = out[k, i]
+                for j in range(max(0, -dy), min(ny, ny - dy - ey)):
+                    hit[j] |= row[j + dy]
+        for i in range(nx):
+            for j in range(ny):
+                out[k, i, j] = ghost[k, i, j] or (out[k, i, j] and not inadmissible[k, i, j])
     return out
 
 
 @njit(parallel=True, cache=True)
-def wall_steps(nodes, inadmissible, xg, yg, theta, controls, durations, parts, first, po, pj, pk, pwx, pwy, pwt, depth,
+def wall_steps(nodes, inadmissible, boxes, xg, yg, theta, controls, durations, parts, first, po, pj, pk, pwx, pwy, pwt, depth,
                bounds, edges, footprint, radius, W, d, reach):
     """``blocked[q, c]``: the scheme may not take step ``c`` (``controls[c]`` for
     ``durations[c]``) from node ``nodes[q]``; the last column: the node is a ghost.
@@ -414,25 +444,36 @@ def wall_steps(nodes, inadmissible, xg, yg, theta, controls, durations, parts, f
         ghost = inadmissible[k, i, j]
         blocked[q, nc] = ghost
         if not ghost:
+            # the node's clearances once for all its motions
+            cs, sn = math.cos(th), math.sin(th)
+            wall_clear = wall_clearance(x, y, cs, sn, bounds, footprint)
+            clear = -1.0  # not worked out yet
             for b in range(n_controls):
-                touch = _first_touch(inadmissible, i, j, k, b, po, pj, pk, pwx, pwy, pwt)
+                touch = _first_touch(boxes, i, j, k, b, po, pj, pk, pwx, pwy, pwt)
                 longest = 0.0  # the longest step checked: one that passes a touching cell
                 for c in range(b, min(nc, first), n_controls):
                     if touch <= parts[c]:
                         longest = max(longest, durations[c])
                 contact = np.inf
                 if longest > 0.0:
-                    contact = first_contact(x, y, th, controls[b, 0], controls[b, 1], longest, bounds, edges, footprint, radius, W, d, reach)
+                    if clear < 0.0:
+                        clear = obstacle_clearance(x, y, cs, sn, edges, footprint, radius)
+                    contact = contact_from(x, y, th, controls[b, 0], controls[b, 1], longest, wall_clear, clear, bounds, edges,
+                                           footprint, radius, W, d, reach)
                 for c in range(b, nc, n_controls):
                     blocked[q, c] = c >= first or (touch <= parts[c] and contact <= durations[c])
             continue
         for c in range(nc):
             v, w, t = controls[c, 0], controls[c, 1], durations[c]
             ex, ey, et = flow_pose(x, y, th, v, w, t, W, d)
-            if clearance(ex, ey, et, bounds, edges, footprint, radius) <= CONTACT:
-                blocked[q, c] = True
+            ce, se = math.cos(et), math.sin(et)
+            end_walls = wall_clearance(ex, ey, ce, se, bounds, footprint)
+            end_clear = obstacle_clearance(ex, ey, ce, se, edges, footprint, radius) if end_walls > CONTACT else -1.0
+            if min(end_walls, end_clear) <= CONTACT:
+                blocked[q, c] = True  # it ends in contact (clearance's rule)
             else:
-                blocked[q, c] = first_contact(ex, ey, et, -v, -w, max(t - depth, 0.0), bounds, edges, footprint, radius, W, d, reach) < np.inf
+                blocked[q, c] = contact_from(ex, ey, et, -v, -w, max(t - depth, 0.0), end_walls, end_clear, bounds, edges, footprint,
+                                             radius, W, d, reach) < np.inf
     return blocked
 
 
@@ -776,13 +817,12 @@ class SemiLagrangian:
         self.ghost = ghost_nodes(inadmissible)
         self.thin_mask = thin_stencil_nodes(inadmissible, *parts[0])
         # the steps next to walls, checked exactly (see wall_steps)
-        oi, oj, ok = self.path[:3]
-        reach = [np.abs(o).max() + 1 for o in (ok, oi, oj)]  # how far the cells a step passes reach
-        checked = wall_nodes(inadmissible, self.ghost, dilate(inadmissible, reach), *self.path)
+        boxes = corner_boxes(inadmissible)
+        checked = wall_nodes(inadmissible, self.ghost, boxes, *touch_cells(*self.path))
         self.walls = np.where(checked, np.cumsum(checked).reshape(checked.shape) - 1, -1).astype(np.int32)
         self.inadmissible = inadmissible
         self.durations = np.concatenate([f * steps for f in factors])  # column c drives control c % n for this long
-        self._wall_args = (inadmissible, grid.x, grid.y, grid.theta, np.tile(car.control_set, (len(factors), 1)),
+        self._wall_args = (inadmissible, boxes, grid.x, grid.y, grid.theta, np.tile(car.control_set, (len(factors), 1)),
                            self.durations, self.parts)
         self._wall_tail = (*self.path, GHOST_DEPTH * self.tau / tau_cells, *problem.geometry.motion_args)
         # the full steps here; the short ones of the nodes factoring chooses, there
