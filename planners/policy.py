@@ -28,7 +28,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .geometry import CONTACT, clearance, first_contact, flow_pose
+from .geometry import CONTACT, clearance, contact_from, flow_pose, obstacle_clearance, wall_clearance
 from .interpolation import REACHABLE, interpolate_point
 from .reeds_shepp import (DUBINS_WORDS, RS_WORDS, dubins_path, free_time, free_time_bound, reeds_shepp_best, relative_pose,
                           segment_control)
@@ -137,12 +137,13 @@ def _body_speed(v, w, rear_reach, W):
 
 
 @njit(cache=True, inline="always")
-def _step_clear(x, y, theta, v, w, dt, clear0, rear_reach, bounds, edges, footprint, radius, W, d, reach):
+def _step_clear(x, y, theta, v, w, dt, wall_clear, obstacle_clear, rear_reach, bounds, edges, footprint, radius, W, d, reach):
     """Whether the step of ``dt`` under ``(v, w)`` is collision-free: proven by the pose's
-    clearance ``clear0`` where the body cannot cover it in ``dt``, else checked exactly."""
-    if clear0 - _body_speed(v, w, rear_reach, W) * dt > CONTACT:
+    clearance (from the walls and from the obstacles, worked out once per pose) where the body
+    cannot cover it in ``dt``, else checked exactly."""
+    if min(wall_clear, obstacle_clear) - _body_speed(v, w, rear_reach, W) * dt > CONTACT:
         return True
-    return first_contact(x, y, theta, v, w, dt, bounds, edges, footprint, radius, W, d, reach) == np.inf
+    return contact_from(x, y, theta, v, w, dt, wall_clear, obstacle_clear, bounds, edges, footprint, radius, W, d, reach) == np.inf
 
 
 @njit(cache=True)
@@ -232,7 +233,10 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
     the exact regime off;
     ``candidates``: the fixed candidates near the goal; the rest is the collision rule's.
     """
-    clear0 = clearance(x, y, theta, bounds, edges, footprint, radius)
+    cs, sn = math.cos(theta), math.sin(theta)
+    wall_clear = wall_clearance(x, y, cs, sn, bounds, footprint)
+    obstacle_clear = obstacle_clearance(x, y, cs, sn, edges, footprint, radius)
+    clear0 = min(wall_clear, obstacle_clear)  # the pose's clearance (its sign and value where positive)
     rear_reach = _rear_reach(footprint, d)
     if handover > 0.0:
         k, t_k = _handover_target(x, y, theta, goal, targets, offsets, between, handover, dubins, bounds, edges, footprint, radius, W,
@@ -245,7 +249,8 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
                 # The manoeuvre's first segment lasts the whole step and no step ends in the goal
                 # set: no step leaves less than t_k - dt (each is a path of duration dt), and
                 # this one does; it is taken where it and the manoeuvre after it are clear.
-                if _step_clear(x, y, theta, fv, fw, dt, clear0, rear_reach, bounds, edges, footprint, radius, W, d, reach):
+                if _step_clear(x, y, theta, fv, fw, dt, wall_clear, obstacle_clear, rear_reach, bounds, edges, footprint, radius,
+                               W, d, reach):
                     ex1, ey1, et1 = flow_pose(x, y, theta, fv, fw, dt, W, d)
                     _, ok = free_path_time(ex1, ey1, et1, gx, gy, gt, dubins, np.inf, bounds, edges, footprint, radius, W, d, reach)
                     if ok:
@@ -261,7 +266,8 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
             ey = np.empty(n + 2)
             et = np.empty(n + 2)
             for q in range(n + 2):
-                if not _step_clear(x, y, theta, cv[q], cw[q], dt, clear0, rear_reach, bounds, edges, footprint, radius, W, d, reach):
+                if not _step_clear(x, y, theta, cv[q], cw[q], dt, wall_clear, obstacle_clear, rear_reach, bounds, edges, footprint,
+                                   radius, W, d, reach):
                     continue
                 ex[q], ey[q], et[q] = flow_pose(x, y, theta, cv[q], cw[q], dt, W, d)
                 if _in_goal(ex[q], ey[q], et[q], goal):
@@ -281,7 +287,8 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
     clear = np.zeros(m, dtype=np.bool_)
     for c in range(m):
         v, w = controls[c, 0], controls[c, 1]
-        if not _step_clear(x, y, theta, v, w, dt, clear0, rear_reach, bounds, edges, footprint, radius, W, d, reach):
+        if not _step_clear(x, y, theta, v, w, dt, wall_clear, obstacle_clear, rear_reach, bounds, edges, footprint, radius, W, d,
+                           reach):
             continue
         clear[c] = True
         speed = _body_speed(v, w, rear_reach, W)
