@@ -27,6 +27,11 @@ sideways costs far more than a cell (at the post beside the goal in ``benchmarks
 Nodes none of whose stencils is wholly reached interpolate over their admissible corners alone
 (where they carry at least half the weight), and such nodes are re-swept among themselves after
 every pass: they depend on each other in loops that a pass moves one step.
+
+A pass goes row by row (``(k, i, :)``, contiguous in memory): each control's values at every node
+of the row in one vectorised loop, then node by node in the sweep's order for what reads the row
+itself or needs more than the plain update; each node's update is the node-by-node one, to the
+bit (see :func:`semi_lagrangian_sweep`).
 """
 
 from __future__ import annotations
@@ -182,19 +187,31 @@ def _row_least(u, cost, n_base, oi, oj, ok, wx, wy, wt, bits, k, i, least):
 SCALAR = np.uint64(1) << np.uint64(63)
 
 
-def step_bits(shape, walls, blocked, rows, n_base) -> np.ndarray:
+def step_bits(walls, blocked, rows, n_base) -> np.ndarray:
     """Per node, bit ``c`` set where its step ``c < n_base`` is blocked (see :func:`wall_steps`),
     and ``SCALAR`` at the factored nodes and the ghosts: what :func:`semi_lagrangian_sweep`
     reads along a row."""
     if n_base > 63:
         raise ValueError(f"at most 63 steps per update fit the step bits, got {n_base} (backup_steps too large)")
-    bits = np.zeros(shape, np.uint64)
-    at = walls >= 0
-    weights = np.uint64(1) << np.arange(n_base, dtype=np.uint64)
-    rows_blocked = blocked[walls[at]]
-    bits[at] = (rows_blocked[:, :n_base].astype(np.uint64) * weights).sum(axis=1, dtype=np.uint64)
-    bits[at] |= np.where(rows_blocked[:, -1], SCALAR, np.uint64(0))
-    bits[rows >= 0] |= SCALAR
+    return _pack_steps(walls, blocked, rows, n_base)
+
+
+@njit(cache=True)
+def _pack_steps(walls, blocked, rows, n_base):
+    bits = np.zeros(walls.shape, np.uint64)
+    last = blocked.shape[1] - 1
+    for k in range(walls.shape[0]):
+        for i in range(walls.shape[1]):
+            for j in range(walls.shape[2]):
+                b = SCALAR if rows[k, i, j] >= 0 else np.uint64(0)
+                w = walls[k, i, j]
+                if w >= 0:
+                    for c in range(n_base):
+                        if blocked[w, c]:
+                            b |= np.uint64(1) << np.uint64(c)
+                    if blocked[w, last]:
+                        b |= SCALAR
+                bits[k, i, j] = b
     return bits
 
 
@@ -879,7 +896,7 @@ class SemiLagrangian:
     def start(self) -> None:
         """Call once the initial values are in."""
         self.thin_mask &= ~self.fixed
-        self.bits = step_bits(self.u.shape, self.walls, self.blocked, self.rows, self.n_base)
+        self.bits = step_bits(self.walls, self.blocked, self.rows, self.n_base)
         self.free_nodes = int((~self.fixed).sum())
         self.node_updates = 0
 

@@ -669,6 +669,49 @@ def test_reeds_shepp_runner_up_is_the_second_least_candidate():
             assert best == within[0] and runner_up == within[1], (x, y, phi, limit)
 
 
+def test_reeds_shepp_ties_mark_every_candidate_as_short_as_the_shortest():
+    """The tie bits that spare seeding's search over every candidate: each candidate within
+    ``TIE`` of the shortest (worked out one by one) has its bit, the winner among them, on random
+    poses and on symmetric ones, where mirror images tie."""
+    from planners.reeds_shepp import N_CANDIDATES, TIE, reeds_shepp_candidate, reeds_shepp_search, reeds_shepp_ties
+
+    rng = np.random.default_rng(5)
+    poses = list(rng.uniform([-4, -4, -np.pi], [4, 4, np.pi], (300, 3)))
+    poses += [(0.0, y, 0.0) for y in (0.5, 1.0, 2.0)] + [(x, 0.0, np.pi) for x in (-1.0, 0.0, 1.0)] + [(0.0, 0.0, np.pi)]
+    several = 0
+    for x, y, phi in poses:
+        found = [reeds_shepp_candidate(x, y, phi, m) for m in range(N_CANDIDATES)]
+        shortest = min(L for ok, L, *_ in found if ok)
+        tying = {m for m, (ok, L, *_) in enumerate(found) if ok and L <= shortest + TIE}
+        L, index, word, *segments, ties = reeds_shepp_ties(x, y, phi, np.inf)
+        assert L == shortest == reeds_shepp_search(x, y, phi)[0] and index in tying, (x, y, phi)
+        assert all((ties >> m) & 1 for m in tying), (x, y, phi, tying, bin(ties))
+        several += len(tying) > 1
+    assert several >= 5  # the symmetric poses tie
+
+
+def test_collides_is_the_clearance_rule():
+    """The probes' collision test against the clearance it spares (``clearance <= CONTACT``) on
+    poses of the parallel-parking slot, many of them within a millimetre of an obstacle."""
+    from hjenv.maps import load_map
+    from planners.geometry import CONTACT, clearance, collides
+
+    sc = load_map("parallel_parking")
+    problem = Problem(Car(), sc.workspace(), Goal(*sc.goals[0]))
+    args = problem.geometry.args
+    rng = np.random.default_rng(2)
+    poses = rng.uniform([-1, -1, -np.pi], [1, 1, np.pi], (4000, 3))
+    values = np.array([clearance(*p, *args) for p in poses])
+    near = poses[np.abs(values) < 0.05]
+    # those near an obstacle, and each shifted a millimetre either way
+    nudged = [p + np.array([dx, 0.0, 0.0]) for p in near[:300] for dx in (-1e-3, 0.0, 1e-3)]
+    checked = 0
+    for p in list(poses) + nudged:
+        assert collides(*p, *args) == (clearance(*p, *args) <= CONTACT), p
+        checked += 1
+    assert checked > 4000 and len(near) > 100
+
+
 def test_nearly_straight_arcs_beside_walls_agree_with_shapely():
     """Arcs of turning rate 1e-5 to 1e-4 (radii of hundreds to thousands) from poses a hair
     from the narrow spot's walls and obstacles, over one step: a contact is reported where
