@@ -238,10 +238,10 @@ TIE = 1e-9
 
 @njit(cache=True, inline="always")
 def _search(x, y, phi, limit):
-    """:func:`reeds_shepp_search` and the second least length over the other candidates (the
-    least length again where two tie), both among the candidates no longer than ``limit``
-    (``inf`` where there are not so many), and a bit per candidate within ``TIE`` of the least
-    length found when it was tried (those that tie with the shortest among them)."""
+    """:func:`reeds_shepp_search` among the candidates no longer than ``limit`` (length ``inf``
+    where there is none), and a bit per candidate within ``TIE`` of the least length found when
+    it was tried (those that tie with the shortest among them). Nothing longer than the
+    runner-up so far can change either, so each formula is cut off there."""
     best = np.inf
     runner_up = np.inf
     ties = 0
@@ -278,7 +278,7 @@ def _search(x, y, phi, limit):
                 b0, b1, b2, b3, b4 = sx * s0, sx * s1, sx * s2, sx * s3, sx * s4
             elif L < runner_up:
                 runner_up = L
-    return best, index, word, b0, b1, b2, b3, b4, runner_up, ties
+    return best, index, word, b0, b1, b2, b3, b4, ties
 
 
 @njit(cache=True)
@@ -286,18 +286,8 @@ def reeds_shepp_search(x, y, phi):
     """Shortest unit-radius Reeds-Shepp path from the origin heading 0 to ``(x, y, phi)``:
     ``(length, index, word, s0, s1, s2, s3, s4)`` with the index of the winning candidate (see
     :func:`reeds_shepp_candidate`) and the five signed segment lengths."""
-    best, index, word, b0, b1, b2, b3, b4, _, _ = _search(x, y, phi, np.inf)
+    best, index, word, b0, b1, b2, b3, b4, _ = _search(x, y, phi, np.inf)
     return best, index, word, b0, b1, b2, b3, b4
-
-
-@njit(cache=True)
-def reeds_shepp_runner_up(x, y, phi, limit):
-    """:func:`reeds_shepp_best` and the least length over the other candidates, both among the
-    paths no longer than ``limit`` (``inf`` where there is none; ``limit=inf``: all): where the
-    runner-up is more than the best, no other path ties with the shortest. A small ``limit``
-    spares most of the search (seeding asks only for paths within its horizon)."""
-    best, _, word, b0, b1, b2, b3, b4, runner_up, _ = _search(x, y, phi, limit)
-    return best, word, b0, b1, b2, b3, b4, runner_up
 
 
 @njit(cache=True)
@@ -306,8 +296,9 @@ def reeds_shepp_ties(x, y, phi, limit):
     there is none), with the index of the winning candidate and a bit per candidate that may tie
     with it (every candidate within ``TIE`` of the shortest has its bit set, see
     :func:`reeds_shepp_candidate`; a few longer ones may too): ``(length, index, word, s0, ...,
-    s4, ties)``. A caller that needs every shortest path tries those candidates only."""
-    best, index, word, b0, b1, b2, b3, b4, _, ties = _search(x, y, phi, limit)
+    s4, ties)``. A caller that needs every shortest path tries those candidates only; a small
+    ``limit`` spares most of the search (seeding asks only for paths within its horizon)."""
+    best, index, word, b0, b1, b2, b3, b4, ties = _search(x, y, phi, limit)
     return best, index, word, b0, b1, b2, b3, b4, ties
 
 

@@ -113,7 +113,7 @@ def semi_lagrangian_sweep(u, fixed, cost, n_base, rows, corr, u0, walls, blocked
                         best = least[j]
                         for q in range(n_in_row[k]):
                             c = in_row[k, q]
-                            if bits[k, i, j] & (np.uint64(1) << np.uint64(c)):
+                            if bits[k, i, j] & _step_bit(c):
                                 continue
                             inside, a0, a1, b0, b1, t0, t1, fx, fy, ft = _foot_cell(i, j, k, c, oi, oj, ok, wx, wy, wt, nx, ny, nt)
                             if inside:
@@ -173,7 +173,7 @@ def _row_least(u, cost, n_base, oi, oj, ok, wx, wy, wt, bits, k, i, least):
         s11 = u[t1, a1, j0 + b1: j1 + b1]
         out = least[j0:j1]
         blocked = bits[k, i, j0:j1]
-        bit = np.uint64(1) << np.uint64(c)
+        bit = _step_bit(c)
         cc = cost[c]
         for q in range(j1 - j0):
             g0 = (1.0 - fx) * ((1.0 - fy) * r00[q] + fy * r01[q]) + fx * ((1.0 - fy) * r10[q] + fy * r11[q])
@@ -190,14 +190,23 @@ SCALAR = np.uint64(1) << np.uint64(63)
 def step_bits(walls, blocked, rows, n_base) -> np.ndarray:
     """Per node, bit ``c`` set where its step ``c < n_base`` is blocked (see :func:`wall_steps`),
     and ``SCALAR`` at the factored nodes and the ghosts: what :func:`semi_lagrangian_sweep`
-    reads along a row."""
-    if n_base > 63:
-        raise ValueError(f"at most 63 steps per update fit the step bits, got {n_base} (backup_steps too large)")
-    return _pack_steps(walls, blocked, rows, n_base)
+    reads along a row. Where more than 63 steps do not fit the bits (a finer control set), every
+    node with checked steps is ``SCALAR`` instead."""
+    return _pack_steps(walls, blocked, rows, n_base, n_base <= STEP_BITS)
+
+
+# Steps per update whose blocked flags fit a node's bits (the top bit is SCALAR).
+STEP_BITS = 63
+
+
+@njit(cache=True, inline="always")
+def _step_bit(c):
+    """Bit ``c`` of the step bits (none for ``c >= STEP_BITS``: those nodes are SCALAR)."""
+    return np.uint64(1) << np.uint64(c) if c < STEP_BITS else np.uint64(0)
 
 
 @njit(cache=True)
-def _pack_steps(walls, blocked, rows, n_base):
+def _pack_steps(walls, blocked, rows, n_base, fits):
     bits = np.zeros(walls.shape, np.uint64)
     last = blocked.shape[1] - 1
     for k in range(walls.shape[0]):
@@ -206,11 +215,12 @@ def _pack_steps(walls, blocked, rows, n_base):
                 b = SCALAR if rows[k, i, j] >= 0 else np.uint64(0)
                 w = walls[k, i, j]
                 if w >= 0:
-                    for c in range(n_base):
-                        if blocked[w, c]:
-                            b |= np.uint64(1) << np.uint64(c)
-                    if blocked[w, last]:
+                    if not fits or blocked[w, last]:
                         b |= SCALAR
+                    else:
+                        for c in range(n_base):
+                            if blocked[w, c]:
+                                b |= _step_bit(c)
                 bits[k, i, j] = b
     return bits
 

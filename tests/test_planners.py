@@ -653,20 +653,19 @@ def test_length_bound_is_below_ompls_reeds_shepp_and_dubins_lengths():
     assert length_bound(0.0, 3.0, 0.0) == pytest.approx(4.0)  # beyond the turning radius: 3 + 1
 
 
-def test_reeds_shepp_runner_up_is_the_second_least_candidate():
-    from planners.reeds_shepp import N_CANDIDATES, reeds_shepp_candidate, reeds_shepp_runner_up
+def test_reeds_shepp_search_within_a_limit_is_the_least_candidate_below_it():
+    """The limited search that spares seeding most of its formulas: the least candidate no longer
+    than the limit (worked out one by one), ``inf`` where there is none."""
+    from planners.reeds_shepp import N_CANDIDATES, reeds_shepp_candidate, reeds_shepp_ties
 
     rng = np.random.default_rng(3)
     poses = list(rng.uniform([-4, -4, -np.pi], [4, 4, np.pi], (300, 3))) + [(2.0, 0.0, 0.0), (0.0, 0.0, np.pi), (1.0, 1.0, np.pi / 2)]
     for x, y, phi in poses:
         lengths = sorted(L for ok, L, *_ in (reeds_shepp_candidate(x, y, phi, m) for m in range(N_CANDIDATES)) if ok)
-        best, *_, runner_up = reeds_shepp_runner_up(x, y, phi, np.inf)
-        assert best == lengths[0] and runner_up == lengths[1], (x, y, phi)
-        # within a limit: the same two among the candidates no longer than it, inf for the rest
+        assert reeds_shepp_ties(x, y, phi, np.inf)[0] == lengths[0], (x, y, phi)
         for limit in (lengths[0] - 1e-6, lengths[0], 0.5 * (lengths[0] + lengths[1]), lengths[1], 2.0):
-            within = [L for L in lengths if L <= limit] + [np.inf, np.inf]
-            best, *_, runner_up = reeds_shepp_runner_up(x, y, phi, limit)
-            assert best == within[0] and runner_up == within[1], (x, y, phi, limit)
+            within = [L for L in lengths if L <= limit] + [np.inf]
+            assert reeds_shepp_ties(x, y, phi, limit)[0] == within[0], (x, y, phi, limit)
 
 
 def test_reeds_shepp_ties_mark_every_candidate_as_short_as_the_shortest():
@@ -894,12 +893,14 @@ def test_steps_beside_obstacles_are_blocked_where_shapely_sees_them_collide():
     assert min(seen.values()) >= 20, seen
 
 
-def test_a_pass_along_rows_gives_the_node_by_node_pass_bit_for_bit():
+@pytest.mark.parametrize("controls", ["box", "box_fine"])
+def test_a_pass_along_rows_gives_the_node_by_node_pass_bit_for_bit(controls):
     """``semi_lagrangian_sweep`` takes each control's values along a row at once and the nodes
     with factor rows, ghosts or no whole stencil one by one; against the plain Gauss-Seidel pass
     (``_semi_lagrangian_node`` at every node in the same order) beside a post and a bar, with a
     factored point goal, blocked steps and ghosts, over every pass of a solve in both sweep
-    orders: the same values, bit for bit, pass after pass."""
+    orders: the same values, bit for bit, pass after pass. With the finer control set the
+    steps' flags do not fit the bits, and every node with checked steps goes node by node."""
     from numba import njit
 
     from planners.car import running_cost
@@ -919,7 +920,7 @@ def test_a_pass_along_rows_gives_the_node_by_node_pass_bit_for_bit():
                         u[k, i, j] = _semi_lagrangian_node(u, fixed, cost, n_base, rows, corr, u0, walls, blocked, limit,
                                                            oi, oj, ok, wx, wy, wt, k, i, j)
 
-    car = Car()
+    car = Car(controls=controls)
     post = ((0.36, 0.49), (0.38, 0.49), (0.38, 0.51), (0.36, 0.51))
     bar = ((0.3, 0.59), (0.7, 0.59), (0.7, 0.61), (0.3, 0.61))
     problem = Problem(car, Workspace(obstacles=(post, bar)), Goal(0.5, 0.5, 0.0))
@@ -931,7 +932,11 @@ def test_a_pass_along_rows_gives_the_node_by_node_pass_bit_for_bit():
     scheme.start()
     bits = scheme.bits
     assert (scheme.rows >= 0).sum() > 1000 and (scheme.walls >= 0).sum() > 1000 and scheme.ghost.sum() > 100
-    assert (bits[scheme.rows < 0] & ~np.uint64(1 << 63)).astype(bool).sum() > 1000  # blocked steps on the rows
+    flagged = (bits & ~np.uint64(1 << 63)).astype(bool)
+    if scheme.n_base <= 63:
+        assert flagged[scheme.rows < 0].sum() > 1000  # blocked steps masked along the rows
+    else:
+        assert not flagged.any() and (bits[scheme.walls >= 0] >> np.uint64(63)).all()  # node by node
     args = (scheme.fixed, scheme.cost, scheme.n_base, scheme.rows, scheme.corr, scheme.u0, scheme.walls, scheme.blocked, 1e3,
             *scheme.tables)
     assert scheme.in_row[1].sum() > 0  # controls whose feet read their own row, taken node by node
