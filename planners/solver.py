@@ -97,8 +97,9 @@ def solve(
         flow past an obstacle where a chain of short ones interpolates at every cell, mixing
         corners the car cannot reach alike. Default ``BACKUP_STEPS`` (3): against 1, the blocked
         starts of the maps and the post and bar went from p90 1.016-1.047 to 1.005-1.017 of the
-        best path known (``benchmarks/bench_truth.py``, 50 random starts each) at 2-3.6 times
-        the time per pass. Only 1 with ``"paper"``.
+        best path known (``benchmarks/bench_truth.py``, 50 random starts each) at 1.8 times
+        the time per pass (the solve 1.5-1.6 times: fewer passes), free space at 101 x 101 x 72
+        and the parking slot at 161 x 161 x 96. Only 1 with ``"paper"``.
     factor_horizon : float, optional
         Semi-Lagrangian: at the nodes not seeded whose free-space time ``u0`` to the goal is at
         most this, interpolate ``u - u0`` instead of ``u`` (``u0`` exact at each foot) and try
