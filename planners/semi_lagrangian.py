@@ -444,7 +444,7 @@ def wall_nodes(inadmissible, ghost, boxes, cells, n_cells):
 
 
 @njit(parallel=True, cache=True)
-def wall_steps(nodes, inadmissible, boxes, xg, yg, theta, controls, durations, parts, first, po, pj, pk, pwx, pwy, pwt, depth,
+def wall_steps(nodes, inadmissible, boxes, xg, yg, theta, controls, durations, parts, po, pj, pk, pwx, pwy, pwt, depth,
                bounds, edges, footprint, radius, W, d, reach):
     """``blocked[q, c]``: the scheme may not take step ``c`` (``controls[c]`` for
     ``durations[c]``) from node ``nodes[q]``; the last column: the node is a ghost.
@@ -453,14 +453,14 @@ def wall_steps(nodes, inadmissible, boxes, xg, yg, theta, controls, durations, p
     after each ``1 / parts[c]`` of it, see :func:`_first_touch`: a long step can jump an
     obstacle whose far side is admissible) is blocked if its motion collides (checked exactly, as the
     environment does, :func:`planners.geometry.first_contact`); steps whose cells are wholly
-    admissible are not checked, and only the first ``first`` steps are: the others count as blocked (the short steps, which only factored nodes take: see
-    ``SemiLagrangian.factor``). From a ghost (inadmissible), a step is blocked unless it ends
+    admissible are not checked. From a ghost (inadmissible), a step is blocked unless it ends
     admissible and, run backwards from its end, stays clear for all but ``depth`` of it.
 
     Column ``c`` drives control ``c % n`` of the ``n = po.shape[2]`` controls, whose longest
     step ``po, ...`` divides into equal parts: each step of a control from a node is the start
     of its longest, ``parts[c]`` of those parts, so one walk along the longest and one exact
-    check give every step's answer."""
+    check give every step's answer (the short steps, which only factored nodes take, with the
+    others)."""
     n = nodes.shape[0]
     nc = controls.shape[0]
     n_controls = po.shape[2]
@@ -478,7 +478,7 @@ def wall_steps(nodes, inadmissible, boxes, xg, yg, theta, controls, durations, p
             for b in range(n_controls):
                 touch = _first_touch(boxes, i, j, k, b, po, pj, pk, pwx, pwy, pwt)
                 longest = 0.0  # the longest step checked: one that passes a touching cell
-                for c in range(b, min(nc, first), n_controls):
+                for c in range(b, nc, n_controls):
                     if touch <= parts[c]:
                         longest = max(longest, durations[c])
                 contact = np.inf
@@ -488,7 +488,7 @@ def wall_steps(nodes, inadmissible, boxes, xg, yg, theta, controls, durations, p
                     contact = contact_from(x, y, th, controls[b, 0], controls[b, 1], longest, wall_clear, clear, bounds, edges,
                                            footprint, radius, W, d, reach)
                 for c in range(b, nc, n_controls):
-                    blocked[q, c] = c >= first or (touch <= parts[c] and contact <= durations[c])
+                    blocked[q, c] = touch <= parts[c] and contact <= durations[c]
             continue
         for c in range(nc):
             v, w, t = controls[c, 0], controls[c, 1], durations[c]
@@ -852,8 +852,9 @@ class SemiLagrangian:
         self._wall_args = (inadmissible, boxes, grid.x, grid.y, grid.theta, np.tile(car.control_set, (len(factors), 1)),
                            self.durations, self.parts)
         self._wall_tail = (*self.path, GHOST_DEPTH * self.tau / tau_cells, *problem.geometry.motion_args)
-        # the full steps here; the short ones of the nodes factoring chooses, there
-        self.blocked = wall_steps(np.argwhere(checked).astype(np.int64), *self._wall_args, self.n_base, *self._wall_tail)
+        # every step, the short ones too (the factored nodes', see factor): one exact check per
+        # control gives them all
+        self.blocked = wall_steps(np.argwhere(checked).astype(np.int64), *self._wall_args, *self._wall_tail)
         # a ghost none of whose steps counts stays an obstacle node; the others start unreached
         # and take only times (see the kernel)
         live = np.zeros(self.ghost.shape, bool)
@@ -892,11 +893,6 @@ class SemiLagrangian:
         floor = u0[chosen] if problem.goal.is_point else np.zeros(int(chosen.sum()))
         self.corr = np.ascontiguousarray(np.concatenate([corr, floor[:, None]], axis=1))
         self.u0 = u0
-        # the short steps of the factored nodes beside walls (see wall_steps)
-        beside = np.argwhere((self.rows >= 0) & (self.walls >= 0) & ~self.inadmissible).astype(np.int64)
-        if len(beside):
-            rows = self.walls[beside[:, 0], beside[:, 1], beside[:, 2]]
-            self.blocked[rows] = wall_steps(beside, *self._wall_args, self.tables[0].shape[1], *self._wall_tail)
         return int(chosen.sum())
 
     def node_views(self) -> tuple[np.ndarray, np.ndarray]:
