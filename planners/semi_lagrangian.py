@@ -849,12 +849,11 @@ class SemiLagrangian:
         self.walls = np.where(checked, np.cumsum(checked).reshape(checked.shape) - 1, -1).astype(np.int32)
         self.inadmissible = inadmissible
         self.durations = np.concatenate([f * steps for f in factors])  # column c drives control c % n for this long
-        self._wall_args = (inadmissible, boxes, grid.x, grid.y, grid.theta, np.tile(car.control_set, (len(factors), 1)),
-                           self.durations, self.parts)
-        self._wall_tail = (*self.path, GHOST_DEPTH * self.tau / tau_cells, *problem.geometry.motion_args)
         # every step, the short ones too (the factored nodes', see factor): one exact check per
         # control gives them all
-        self.blocked = wall_steps(np.argwhere(checked).astype(np.int64), *self._wall_args, *self._wall_tail)
+        self.blocked = wall_steps(np.argwhere(checked).astype(np.int64), inadmissible, boxes, grid.x, grid.y, grid.theta,
+                                  np.tile(car.control_set, (len(factors), 1)), self.durations, self.parts, *self.path,
+                                  GHOST_DEPTH * self.tau / tau_cells, *problem.geometry.motion_args)
         # a ghost none of whose steps counts stays an obstacle node; the others start unreached
         # and take only times (see the kernel)
         live = np.zeros(self.ghost.shape, bool)
