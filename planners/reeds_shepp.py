@@ -566,6 +566,26 @@ def free_time(x, y, theta, gx, gy, gtheta, dubins, W, d):
 TRIANGLE_SLACK = 1e-9
 
 
+@njit(cache=True, inline="always")
+def least_open(low, done):
+    """The target with the least lower bound ``low`` among those not ``done``, and that bound
+    (``-1, inf`` where none is left): the next one a best-first search over targets takes."""
+    q, least = -1, np.inf
+    for k in range(low.shape[0]):
+        if not done[k] and low[k] < least:
+            q, least = k, low[k]
+    return q, least
+
+
+@njit(cache=True, inline="always")
+def tighten(low, done, between, q, t):
+    """Raise the lower bounds ``low`` of the targets not ``done`` by the triangle inequality, from
+    target ``q``'s time (or a bound on it) ``t``: ``t_k >= t - between[q, k]``."""
+    for k in range(low.shape[0]):
+        if not done[k]:
+            low[k] = max(low[k], t - between[q, k] - TRIANGLE_SLACK)
+
+
 def target_distances(targets: np.ndarray, W: float, d: float) -> np.ndarray:
     """The free-space time between every two poses of ``targets`` (symmetric: a Reeds-Shepp path
     run backwards is one), for bounds by the triangle inequality

@@ -14,9 +14,9 @@ import numpy as np
 from numba import njit, prange
 
 from .geometry import collides, first_contact, flow_pose
-from .reeds_shepp import (DUBINS_WORDS, N_CANDIDATES, RS_WORDS, TIE, TRIANGLE_SLACK, dubins_path, free_time_bound, rear_axle_spread,
-                          reeds_shepp_candidate, reeds_shepp_ties, relative_pose, segment_control,
-                          target_distances)
+from .reeds_shepp import (DUBINS_WORDS, N_CANDIDATES, RS_WORDS, TIE, TRIANGLE_SLACK, dubins_path, free_time_bound, least_open,
+                          rear_axle_spread, reeds_shepp_candidate, reeds_shepp_ties, relative_pose, segment_control,
+                          target_distances, tighten)
 
 # A goal set is seeded from the quickest clear path to any of these poses (an upper bound within
 # the sampling), kept fixed within SET_HORIZON of them.
@@ -173,10 +173,7 @@ def seed_clear_paths(u, fixed, xg, yg, theta, targets, between, horizon, fixed_w
                 done[q] = False
             best = np.inf
             while True:
-                q, least = -1, np.inf
-                for r in range(m):
-                    if not done[r] and low[r] < least:
-                        q, least = r, low[r]
+                q, least = least_open(low, done)
                 limit = min(horizon, best)
                 if q < 0 or least > limit:
                     break
@@ -186,10 +183,7 @@ def seed_clear_paths(u, fixed, xg, yg, theta, targets, between, horizon, fixed_w
                 if clear and t < best:
                     best = t
                 # where the search found no path within the limit, the limit bounds the time
-                known = t if t < np.inf else limit
-                for r in range(m):
-                    if not done[r]:
-                        low[r] = max(low[r], known - between[q, r] - TRIANGLE_SLACK)
+                tighten(low, done, between, q, t if t < np.inf else limit)
             if best < np.inf:
                 if best < u[k, i, j]:
                     u[k, i, j] = best

@@ -44,8 +44,8 @@ from numba import njit, prange
 from .geometry import CONTACT, contact_from, flow_pose, obstacle_clearance, wall_clearance
 from .grid import Grid
 from .interpolation import BIG, REACHABLE
-from .reeds_shepp import (N_CANDIDATES, TRIANGLE_SLACK, free_time_bound, rear_axle_spread, reeds_shepp_least, reeds_shepp_search,
-                          relative_pose, target_distances)
+from .reeds_shepp import (N_CANDIDATES, TRIANGLE_SLACK, free_time_bound, least_open, rear_axle_spread, reeds_shepp_least,
+                          reeds_shepp_search, relative_pose, target_distances, tighten)
 from .seeding import SET_RING, SET_SHRINK
 
 MIN_ADMISSIBLE_WEIGHT = 0.5  # feet next to walls, see _interpolate_admissible
@@ -562,10 +562,7 @@ def _time_to_targets(x, y, theta, targets, between, W, d, cutoff):
     target = -1
     which = -1
     while True:
-        q, least = -1, np.inf
-        for k in range(m):
-            if not done[k] and low[k] < least:
-                q, least = k, low[k]
+        q, least = least_open(low, done)
         # every target left is bounded below by the best: done (with the slack, one that ties
         # the best exactly is still searched, and ties go to the lower index, as in order)
         if q < 0 or least >= best or least > cutoff:
@@ -576,9 +573,7 @@ def _time_to_targets(x, y, theta, targets, between, W, d, cutoff):
         t = L / W
         if t < best or (t == best and q < target):
             best, target, which = t, q, index
-        for k in range(m):
-            if not done[k]:
-                low[k] = max(low[k], t - between[q, k] - TRIANGLE_SLACK)
+        tighten(low, done, between, q, t)
     if best > cutoff:
         return np.inf, -1, -1
     return best, target, which
