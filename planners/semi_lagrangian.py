@@ -292,6 +292,16 @@ def _foot_cell(i, j, k, c, oi, oj, ok, wx, wy, wt, nx, ny, nt):
     return not (a0 < 0 or a1 >= nx or b0 < 0 or b1 >= ny), a0, a1, b0, b1, t0, t1, fx, fy, wt[k, c]
 
 
+@njit(cache=True, fastmath=False, inline="always")
+def _self_weight(i, j, k, a0, a1, b0, b1, t0, t1, fx, fy, ft):
+    """The trilinear weight of node ``(k, i, j)`` itself in the stencil of a foot (0 where it is
+    not a corner)."""
+    wx = (1.0 - fx if a0 == i else 0.0) + (fx if a1 == i and a1 != a0 else 0.0)
+    wy = (1.0 - fy if b0 == j else 0.0) + (fy if b1 == j and b1 != b0 else 0.0)
+    wt = (1.0 - ft if t0 == k else 0.0) + (ft if t1 == k else 0.0)
+    return wx * wy * wt
+
+
 @njit(cache=True, fastmath=False, inline="always")  # inlined: a call per node costs 20% of a pass
 def _semi_lagrangian_node(u, fixed, cost, n_base, rows, corr, u0, walls, blocked, limit, oi, oj, ok, wx, wy, wt, k, i, j):
     """The least of ``u[k, i, j]`` and its semi-Lagrangian update."""
@@ -313,6 +323,14 @@ def _semi_lagrangian_node(u, fixed, cost, n_base, rows, corr, u0, walls, blocked
         val = _stencil_value(u, cost[c], a0, a1, b0, b1, t0, t1, fx, fy, ft)
         if r >= 0:
             val += corr[r, c]
+        if c >= n_base and val < REACHABLE and old < REACHABLE:
+            # A short step's foot lies within a cell of the node, which is then a corner of its
+            # own stencil: val = rest + w old. Its fixed point (rest / (1 - w)) is what the
+            # passes would converge to at a rate of w per pass, next to the goal where the free
+            # path is blocked and the nodes lean on themselves (the post and bar: 67 passes).
+            w_self = _self_weight(i, j, k, a0, a1, b0, b1, t0, t1, fx, fy, ft)
+            if w_self > 0.0:
+                val = (val - w_self * old) / (1.0 - w_self)
         if val < REACHABLE:
             full = min(full, val)
         elif full >= REACHABLE and not ghost:

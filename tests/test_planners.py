@@ -948,3 +948,65 @@ def test_a_pass_along_rows_gives_the_node_by_node_pass_bit_for_bit(controls):
         semi_lagrangian_sweep(u, *args, *scheme.in_row, bits, *order, 1)
         np.testing.assert_array_equal(u, expected)
     assert (u < 1e3).sum() > 0.5 * (~scheme.fixed).sum()  # the front has passed most nodes
+
+
+def test_self_weight_is_the_nodes_weight_in_its_stencil():
+    """``_self_weight`` against the interpolation of an indicator of the node (1 there, 0
+    elsewhere) by the scheme's own trilinear stencil, on feet all round it: at grid edges,
+    across theta's period and with fractions of zero (one corner along that axis)."""
+    from planners.semi_lagrangian import _foot_cell, _self_weight, _stencil_value
+
+    rng = np.random.default_rng(4)
+    nt, nx, ny = 6, 5, 5
+    hits = misses = 0
+    for _ in range(2000):
+        k, i, j = rng.integers(nt), rng.integers(nx), rng.integers(ny)
+        offsets = [np.full((nt, 1), rng.integers(-2, 1)) for _ in range(3)]  # per heading slice and control
+        fractions = [np.full((nt, 1), rng.choice([0.0, rng.uniform()])) for _ in range(3)]
+        inside, a0, a1, b0, b1, t0, t1, fx, fy, ft = _foot_cell(i, j, k, 0, *offsets, *fractions, nx, ny, nt)
+        if not inside:
+            continue
+        indicator = np.zeros((nt, nx, ny))
+        indicator[k, i, j] = 1.0
+        expected = _stencil_value(indicator, 0.0, a0, a1, b0, b1, t0, t1, fx, fy, ft)
+        assert _self_weight(i, j, k, a0, a1, b0, b1, t0, t1, fx, fy, ft) == pytest.approx(expected, abs=1e-15)
+        hits += expected > 0
+        misses += expected == 0
+    assert hits > 100 and misses > 100  # feet whose cell has the node as a corner, and others
+
+
+def test_a_raised_node_next_to_the_goal_falls_back_in_one_update():
+    """Beside the post and bar the free path from the goal's neighbourhood is blocked, so the
+    nodes there are factored and take short steps whose feet lie within a cell of the node: the
+    node is a corner of its own stencil. Their update is that step's fixed point (what repeated
+    updates converge to at a rate of the node's own weight per pass), so a converged node raised
+    by 0.1 falls back to its value in one update, given its neighbours."""
+    from planners.car import running_cost
+    from planners.semi_lagrangian import SemiLagrangian, _semi_lagrangian_node
+
+    car = Car()
+    post = ((0.36, 0.49), (0.38, 0.49), (0.38, 0.51), (0.36, 0.51))
+    bar = ((0.3, 0.59), (0.7, 0.59), (0.7, 0.61), (0.3, 0.61))
+    problem = Problem(car, Workspace(obstacles=(post, bar)), Goal(0.5, 0.5, 0.0))
+    grid = Grid((41, 37, 24), (0.1, 0.9), (0.2, 0.9))
+    vf = solve(car, grid, goal=problem.goal, workspace=problem.workspace, quiet=True, tol=1e-10)
+    # the scheme's tables and flags for this problem, with the converged values in
+    mask = problem.admissible_mask(grid)
+    scheme = SemiLagrangian(problem, grid, mask, running_cost(car.control_set, 0.0), 2.0, True, 1, 1e-10, 1e6, 1e3, 3)
+    from planners.seeding import initial_values
+
+    initial_values(problem, grid, mask, *scheme.node_views(), 0.5)
+    scheme.factor(problem, 0.6)
+    u = np.where(np.isfinite(vf.theta_major), vf.theta_major, scheme.u)
+    nodes = np.argwhere((scheme.rows >= 0) & (u < 1e3) & (scheme.walls < 0))
+    assert len(nodes) > 500
+    args = (scheme.fixed, scheme.cost, scheme.n_base, scheme.rows, scheme.corr, scheme.u0, scheme.walls, scheme.blocked, 1e3,
+            *scheme.tables)
+    restored = []
+    for k, i, j in nodes:
+        value = u[k, i, j]
+        u[k, i, j] = value + 0.1
+        restored.append(_semi_lagrangian_node(u, *args, k, i, j) - value)
+        u[k, i, j] = value
+    restored = np.array(restored)
+    assert np.abs(restored).max() < 1e-8, np.abs(restored).max()
