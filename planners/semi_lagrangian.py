@@ -472,7 +472,7 @@ def wall_steps(nodes, inadmissible, boxes, xg, yg, theta, controls, durations, p
     obstacle whose far side is admissible) is blocked if its motion collides (checked exactly, as the
     environment does, :func:`planners.geometry.first_contact`); steps whose cells are wholly
     admissible are not checked. From a ghost (inadmissible), a step is blocked unless it ends
-    admissible and, run backwards from its end, stays clear for all but ``depth`` of it.
+    admissible and is clear from ``depth`` into it to its end.
 
     Column ``c`` drives control ``c % n`` of the ``n = po.shape[2]`` controls, whose longest
     step ``po, ...`` divides into equal parts: each step of a control from a node is the start
@@ -508,17 +508,34 @@ def wall_steps(nodes, inadmissible, boxes, xg, yg, theta, controls, durations, p
                 for c in range(b, nc, n_controls):
                     blocked[q, c] = touch <= parts[c] and contact <= durations[c]
             continue
-        for c in range(nc):
-            v, w, t = controls[c, 0], controls[c, 1], durations[c]
-            ex, ey, et = flow_pose(x, y, th, v, w, t, W, d)
-            ce, se = math.cos(et), math.sin(et)
-            end_walls = wall_clearance(ex, ey, ce, se, bounds, footprint)
-            end_clear = obstacle_clearance(ex, ey, ce, se, edges, footprint, radius) if end_walls > CONTACT else -1.0
-            if min(end_walls, end_clear) <= CONTACT:
-                blocked[q, c] = True  # it ends in contact (clearance's rule)
-            else:
-                blocked[q, c] = contact_from(ex, ey, et, -v, -w, max(t - depth, 0.0), end_walls, end_clear, bounds, edges, footprint,
-                                             radius, W, d, reach) < np.inf
+        # A ghost's step counts where the motion is clear from ``depth`` into it to its end: one
+        # run per control from there along its longest step gives every step's answer.
+        for b in range(n_controls):
+            v, w = controls[b, 0], controls[b, 1]
+            longest = 0.0
+            for c in range(b, nc, n_controls):
+                longest = max(longest, durations[c])
+            contact = np.inf  # the first contact after depth, from then on
+            if longest > depth:
+                px, py, pt = flow_pose(x, y, th, v, w, depth, W, d)
+                pc, ps = math.cos(pt), math.sin(pt)
+                p_walls = wall_clearance(px, py, pc, ps, bounds, footprint)
+                p_clear = obstacle_clearance(px, py, pc, ps, edges, footprint, radius) if p_walls > CONTACT else -1.0
+                if min(p_walls, p_clear) <= CONTACT:
+                    contact = 0.0
+                else:
+                    contact = contact_from(px, py, pt, v, w, longest - depth, p_walls, p_clear, bounds, edges, footprint, radius, W, d,
+                                           reach)
+            for c in range(b, nc, n_controls):
+                t = durations[c]
+                if t > depth:
+                    blocked[q, c] = contact <= t - depth  # the end too: in contact, it is met on the way
+                    continue
+                ex, ey, et = flow_pose(x, y, th, v, w, t, W, d)
+                ce, se = math.cos(et), math.sin(et)
+                end_walls = wall_clearance(ex, ey, ce, se, bounds, footprint)
+                end_clear = obstacle_clearance(ex, ey, ce, se, edges, footprint, radius) if end_walls > CONTACT else -1.0
+                blocked[q, c] = min(end_walls, end_clear) <= CONTACT  # it ends in contact (clearance's rule)
     return blocked
 
 
@@ -620,10 +637,11 @@ def free_times(shape, xg, yg, theta, targets, between, W, d, horizon):
 
 
 @njit(parallel=True, cache=True)
-def free_times_at_feet(u0, target, which, rows, xg, yg, theta, targets, between, W, d, oi, oj, ok, wx, wy, wt):
+def free_times_at_feet(u0, target, which, rows, walls, blocked, xg, yg, theta, targets, between, W, d, oi, oj, ok, wx, wy, wt):
     """Complete :func:`free_times` (in place) at every corner of the feet of the nodes with a row
     (``rows >= 0``), whatever its time: the corrections and the factored interpolation read
-    ``u0``, the target and the candidate there."""
+    ``u0``, the target and the candidate there (not for the steps ``blocked``, which the node
+    never takes, see :func:`wall_steps`)."""
     nt, nx, ny = u0.shape
     nc = oi.shape[1]
     needed = np.zeros(u0.shape, np.bool_)
@@ -632,7 +650,10 @@ def free_times_at_feet(u0, target, which, rows, xg, yg, theta, targets, between,
             for j in range(ny):
                 if rows[k, i, j] < 0:
                     continue
+                w = walls[k, i, j]
                 for c in range(nc):
+                    if w >= 0 and blocked[w, c]:
+                        continue
                     inside, a0, a1, b0, b1, t0, t1, _, _, _ = _foot_cell(i, j, k, c, oi, oj, ok, wx, wy, wt, nx, ny, nt)
                     if inside:
                         for t in (t0, t1):
@@ -645,8 +666,9 @@ def free_times_at_feet(u0, target, which, rows, xg, yg, theta, targets, between,
 
 
 @njit(parallel=True, cache=True)
-def factor_corrections(u0, target, which, rows, cost, xg, yg, theta, targets, W, d, oi, oj, ok, wx, wy, wt):
-    """``u0(foot) - I[u0](foot)`` for each node with a row (``rows[k, i, j] >= 0``) and control:
+def factor_corrections(u0, target, which, rows, walls, blocked, cost, xg, yg, theta, targets, W, d, oi, oj, ok, wx, wy, wt):
+    """``u0(foot) - I[u0](foot)`` for each node with a row (``rows[k, i, j] >= 0``) and control
+    not ``blocked`` there (a blocked step is never taken: zero):
     what trilinear interpolation of the free-space time ``u0`` misses at the foot. Added to the
     update, it makes the scheme interpolate ``u - u0`` instead of ``u``: smooth where ``u`` is
     not, near the goal and along the free-space cut loci, whose kinks otherwise dominate the
@@ -672,7 +694,10 @@ def factor_corrections(u0, target, which, rows, cost, xg, yg, theta, targets, W,
             r = rows[k, i, j]
             if r < 0:
                 continue
+            w_row = walls[k, i, j]
             for c in range(nc):
+                if w_row >= 0 and blocked[w_row, c]:
+                    continue
                 inside, a0, a1, b0, b1, t0, t1, fx, fy, ft = _foot_cell(i, j, k, c, oi, oj, ok, wx, wy, wt, nx, ny, nt)
                 if not inside:
                     continue
@@ -897,9 +922,10 @@ class SemiLagrangian:
         u0, target, which = free_times(self.u.shape, grid.x, grid.y, grid.theta, targets, between, car.W, car.d, horizon)
         chosen = (u0 <= horizon) & ~self.fixed
         self.rows = np.where(chosen, np.cumsum(chosen).reshape(chosen.shape) - 1, -1).astype(np.int32)
-        free_times_at_feet(u0, target, which, self.rows, grid.x, grid.y, grid.theta, targets, between, car.W, car.d, *self.tables)
-        corr = factor_corrections(u0, target, which, self.rows, self.cost, grid.x, grid.y, grid.theta, targets, car.W, car.d,
-                                  *self.tables)
+        free_times_at_feet(u0, target, which, self.rows, self.walls, self.blocked, grid.x, grid.y, grid.theta, targets, between, car.W,
+                           car.d, *self.tables)
+        corr = factor_corrections(u0, target, which, self.rows, self.walls, self.blocked, self.cost, grid.x, grid.y, grid.theta, targets,
+                                  car.W, car.d, *self.tables)
         # a last column: each node's lower bound, the free-space time to a point goal (to a goal
         # set's sampled poses it is not one: the set is larger)
         floor = u0[chosen] if problem.goal.is_point else np.zeros(int(chosen.sum()))
