@@ -39,10 +39,16 @@ SOLVER_VERSION = 13
 # unreachable: stencils that mix in the large number stay far above any true time.
 LARGE = 1e6
 UNREACHABLE = 1e3
-# Free-space times up to this are checked for a clear path and seeded where they are exact.
+# Free-space times up to this are checked for a clear path and seeded where they are exact (for
+# a goal set, every one of its sampled poses is tried: the cost grows with the horizon fast).
 SEED_HORIZON = 0.5
-# The semi-Lagrangian scheme factors out the free-space time to a point goal where it is at most this.
-FACTOR_HORIZON = 0.6
+# The semi-Lagrangian scheme factors out the free-space time to a point goal where it is at most
+# this, and seeds out to it: within, a node is exact where its free path is clear and factored
+# where it is blocked. Against 0.5 / 0.6 (seeded / factored) the post and bar's blocked starts
+# went from p90 1.017 / max 1.033 of the best path known to 1.010 / 1.026 and free space from
+# +0.18% / +0.25% (mean / p95) to +0.11% / +0.16% at 101 x 101 x 72, 2.1 -> 1.6 s (fewer nodes
+# factored: the clear ones are seeded); the post and bar's solve 3.6 -> 5.5 s.
+FACTOR_HORIZON = 0.7
 
 
 class UnconvergedWarning(RuntimeWarning):
@@ -85,10 +91,10 @@ def solve(
     seed_horizon : float, optional
         Nodes whose free-space optimal time is at most this and whose free-space optimal path
         is collision-free (checked exactly) take that time: it is their true value (for a goal
-        set, the time to its centre, an upper bound the scheme improves on). Default
-        ``SEED_HORIZON`` (0.5) for ``"semi_lagrangian"``, ``inf`` for every such node; 0 for
-        ``"paper"`` (zero at the goal's nearest node, as written). Not used with
-        ``energy_weight``.
+        set, the quickest clear path to its sampled poses, an upper bound the scheme improves
+        on). Default for ``"semi_lagrangian"``: ``FACTOR_HORIZON`` (0.7) for a point goal,
+        ``SEED_HORIZON`` (0.5) for a goal set; ``inf`` for every such node; 0 for ``"paper"``
+        (zero at the goal's nearest node, as written). Not used with ``energy_weight``.
     tau_cells : float
         Semi-Lagrangian step: the fastest control moves this many cells in one step.
     backup_steps : int, optional
@@ -106,7 +112,7 @@ def solve(
         steps of a half and a quarter as well: the goal's singularity and the free-space cut
         loci then cost nothing, and manoeuvres that reverse within a step are followed. For a
         goal set ``u0`` is the time to the nearest of the poses that seed it. Default
-        ``FACTOR_HORIZON`` (0.6) for a point goal and 0 (off) for a goal set, where the
+        ``FACTOR_HORIZON`` (0.7) for a point goal and 0 (off) for a goal set, where the
         free-space times to its 27 poses make it costly (at 101 x 101 x 72 in free space, 0.6
         takes the mean error from +1.3% to +0.2% and the solve from 2.3 s to 8 s:
         ``benchmarks/bench_goal_set.py``); ``inf``
@@ -151,7 +157,7 @@ def solve(
     if energy_weight and scheme != "semi_lagrangian":
         raise ValueError("energy_weight needs scheme='semi_lagrangian'")
     if seed_horizon is None:
-        seed_horizon = SEED_HORIZON if scheme == "semi_lagrangian" else 0.0
+        seed_horizon = 0.0 if scheme != "semi_lagrangian" else FACTOR_HORIZON if goal.is_point else SEED_HORIZON
     if not (isinstance(seed_horizon, (int, float, np.floating)) and seed_horizon >= 0):
         raise ValueError(f"seed_horizon must be a number >= 0 (inf: everywhere), got {seed_horizon!r}")
     if energy_weight:

@@ -989,7 +989,7 @@ def test_a_raised_node_next_to_the_goal_falls_back_in_one_update():
     bar = ((0.3, 0.59), (0.7, 0.59), (0.7, 0.61), (0.3, 0.61))
     problem = Problem(car, Workspace(obstacles=(post, bar)), Goal(0.5, 0.5, 0.0))
     grid = Grid((41, 37, 24), (0.1, 0.9), (0.2, 0.9))
-    vf = solve(car, grid, goal=problem.goal, workspace=problem.workspace, quiet=True, tol=1e-10)
+    vf = solve(car, grid, goal=problem.goal, workspace=problem.workspace, quiet=True, tol=1e-10, seed_horizon=0.5, factor_horizon=0.6)
     # the scheme's tables and flags for this problem, with the converged values in
     mask = problem.admissible_mask(grid)
     scheme = SemiLagrangian(problem, grid, mask, running_cost(car.control_set, 0.0), 2.0, True, 1, 1e-10, 1e6, 1e3, 3)
