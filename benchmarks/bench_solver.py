@@ -144,9 +144,9 @@ def main(argv=None):
     try:
         import hj_reachability  # noqa: F401
 
-        print("hj_reachability is installed: compare with benchmarks/bench_hj_reachability.py")
+        print("hj_reachability is installed: python benchmarks/bench_hj_reachability.py compares the two")
     except ImportError:
-        print("hj_reachability: not installed (pip install hj-reachability to compare)")
+        print("hj_reachability: not installed (pip install -e \".[compare]\" to compare)")
 
 
 if __name__ == "__main__":
