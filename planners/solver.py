@@ -46,7 +46,7 @@ SEED_HORIZON = 0.5
 # this, and seeds out to it: within, a node is exact where its free path is clear and factored
 # where it is blocked. Against 0.5 / 0.6 (seeded / factored) the post and bar's blocked starts
 # went from p90 1.017 / max 1.033 of the best path known to 1.010 / 1.026 and free space from
-# +0.09% / +0.26% (mean / p95) to +0.06% / +0.16% at 101 x 101 x 72 in 1.5 s instead of 2.4 (the
+# +0.09% / +0.26% (mean / p95) to +0.06% / +0.16% at 101 x 101 x 72 in 1.3 s instead of 1.8 (the
 # nodes with a clear path are seeded, not factored); the post and bar's solve about 3.7 -> 5.0 s.
 FACTOR_HORIZON = 0.7
 
