@@ -615,11 +615,14 @@ def _time_to_targets(x, y, theta, targets, between, W, d, cutoff):
 
 
 @njit(parallel=True, cache=True)
-def free_times(shape, xg, yg, theta, targets, between, W, d, horizon):
-    """The free-space time to the nearest pose of ``targets`` at every node (laid out ``(theta,
-    x, y)``) where it is at most ``horizon`` (``inf`` elsewhere), which target gives it and with
-    which Reeds-Shepp candidate (-1 where not computed); see :func:`_time_to_targets`
-    (``between``: :func:`target_distances`)."""
+def free_times(fixed, xg, yg, theta, targets, between, W, d, horizon):
+    """The free-space time to the nearest pose of ``targets`` at every node not ``fixed`` (laid
+    out ``(theta, x, y)``) where it is at most ``horizon`` (``inf`` elsewhere), which target gives
+    it and with which Reeds-Shepp candidate (-1 where not computed); see
+    :func:`_time_to_targets` (``between``: :func:`target_distances`). The fixed nodes (the goal
+    set's, the seeded ones) are never factored: :func:`free_times_at_feet` completes them where a
+    factored node's foot reads them."""
+    shape = fixed.shape
     nt, nx, ny = shape
     out = np.full(shape, np.inf)
     target = np.full(shape, -1, np.int8)
@@ -630,7 +633,7 @@ def free_times(shape, xg, yg, theta, targets, between, W, d, horizon):
         i = kk % nx
         c, s = math.cos(theta[k]), math.sin(theta[k])
         for j in range(ny):
-            if math.hypot(xg[i] - d * c - rx0, yg[j] - d * s - ry0) - spread > horizon + TRIANGLE_SLACK:
+            if fixed[k, i, j] or math.hypot(xg[i] - d * c - rx0, yg[j] - d * s - ry0) - spread > horizon + TRIANGLE_SLACK:
                 continue
             out[k, i, j], target[k, i, j], which[k, i, j] = _time_to_targets(xg[i], yg[j], theta[k], targets, between, W, d, horizon)
     return out, target, which
@@ -919,7 +922,7 @@ class SemiLagrangian:
             raise ValueError("the Dubins car's free-space time jumps (forward only): it cannot be factored out")
         targets = goal_targets(problem.goal)
         between = target_distances(targets, car.W, car.d)
-        u0, target, which = free_times(self.u.shape, grid.x, grid.y, grid.theta, targets, between, car.W, car.d, horizon)
+        u0, target, which = free_times(self.fixed, grid.x, grid.y, grid.theta, targets, between, car.W, car.d, horizon)
         chosen = (u0 <= horizon) & ~self.fixed
         self.rows = np.where(chosen, np.cumsum(chosen).reshape(chosen.shape) - 1, -1).astype(np.int32)
         free_times_at_feet(u0, target, which, self.rows, self.walls, self.blocked, grid.x, grid.y, grid.theta, targets, between, car.W,

@@ -499,7 +499,8 @@ def test_free_times_to_a_goal_set_equal_the_search_over_every_target(car):
     for goal in (Goal(0.5, 0.5, 0.0, 0.05, 0.25), Goal(0.2, -0.3, 2.0, 0.02, 0.1), Goal(0.0, 0.1, 0.0, 0.1, np.pi)):
         targets = goal_targets(goal)
         shape = (len(grid.theta), len(grid.x), len(grid.y))
-        u0, target, which = free_times(shape, grid.x, grid.y, grid.theta, targets, target_distances(targets, car.W, car.d),
+        fixed = rng.random(shape) < 0.2  # left out (seeded nodes)
+        u0, target, which = free_times(fixed, grid.x, grid.y, grid.theta, targets, target_distances(targets, car.W, car.d),
                                        car.W, car.d, 0.8)
         nodes = np.argwhere(np.isfinite(u0))
         beyond = np.argwhere(~np.isfinite(u0))
@@ -511,9 +512,10 @@ def test_free_times_to_a_goal_set_equal_the_search_over_every_target(car):
                 length, index = reeds_shepp_search(*relative_pose(grid.x[i], grid.y[j], grid.theta[k], *pose, car.W, car.d))[:2]
                 if length / car.W < best[0]:
                     best = (length / car.W, q, index)
-            if best[0] > 0.8:  # beyond the horizon: not computed
+            if best[0] > 0.8 or fixed[k, i, j]:  # beyond the horizon or fixed: not computed
                 best = (np.inf, -1, -1)
             assert (u0[k, i, j], target[k, i, j], which[k, i, j]) == best
+        assert fixed[np.isfinite(u0)].sum() == 0
 
 
 def _shapely_contact_time(problem, state, control, duration, contact):
