@@ -328,6 +328,8 @@ def _semi_lagrangian_node(u, fixed, cost, n_base, rows, corr, u0, walls, blocked
             # own stencil: val = rest + w old. Its fixed point (rest / (1 - w)) is what the
             # passes would converge to at a rate of w per pass, next to the goal where the free
             # path is blocked and the nodes lean on themselves (the post and bar: 67 passes).
+            # The base steps move tau_cells (2) cells or more, so their feet never read the node
+            # (were they shorter, the row pass would still converge to the same values, slower).
             w_self = _self_weight(i, j, k, a0, a1, b0, b1, t0, t1, fx, fy, ft)
             if w_self > 0.0:
                 val = (val - w_self * old) / (1.0 - w_self)

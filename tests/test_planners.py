@@ -984,6 +984,7 @@ def test_a_raised_node_next_to_the_goal_falls_back_in_one_update():
     updates converge to at a rate of the node's own weight per pass), so a converged node raised
     by 0.1 falls back to its value in one update, given its neighbours."""
     from planners.car import running_cost
+    from planners.seeding import initial_values
     from planners.semi_lagrangian import SemiLagrangian, _semi_lagrangian_node
 
     car = Car()
@@ -995,8 +996,6 @@ def test_a_raised_node_next_to_the_goal_falls_back_in_one_update():
     # the scheme's tables and flags for this problem, with the converged values in
     mask = problem.admissible_mask(grid)
     scheme = SemiLagrangian(problem, grid, mask, running_cost(car.control_set, 0.0), 2.0, True, 1, 1e-10, 1e6, 1e3, 3)
-    from planners.seeding import initial_values
-
     initial_values(problem, grid, mask, *scheme.node_views(), 0.5)
     scheme.factor(problem, 0.6)
     u = np.where(np.isfinite(vf.theta_major), vf.theta_major, scheme.u)
