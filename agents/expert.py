@@ -195,7 +195,7 @@ class HJExpert:
                 float(vf.lookahead),
                 self.hysteresis,
                 float(self.env.dt),
-                np.array([goal.x, goal.y, goal.theta, goal.position_tol, goal.heading_tol]),
+                goal.row,
                 targets,
                 free_space_time(car, goal.pose, targets),
                 # between[q, k]: from target k to target q

@@ -6,6 +6,19 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
+
+# Slack of the goal test: a pose this far outside the set still counts (the float rounding of a
+# pose computed to land on its edge).
+GOAL_SLACK = 1e-12
+
+
+@njit(cache=True, inline="always")
+def in_goal_set(x, y, theta, goal):
+    """Whether the pose lies in the goal set ``goal = (x, y, theta, position_tol, heading_tol)``
+    (:attr:`Goal.row`): the test of :meth:`Goal.contains`, for numba kernels."""
+    dtheta = (theta - goal[2] + math.pi) % (2.0 * math.pi) - math.pi
+    return math.hypot(x - goal[0], y - goal[1]) <= goal[3] + GOAL_SLACK and abs(dtheta) <= goal[4] + GOAL_SLACK
 
 
 def wrap_angle(a):
@@ -65,21 +78,30 @@ class Goal:
             # one pose, as in every env step: plain floats are some 20x quicker than numpy here
             dtheta = (theta - self.theta + math.pi) % (2 * math.pi) - math.pi
             return (
-                math.hypot(x - self.x, y - self.y) <= self.position_tol + 1e-12
-                and abs(dtheta) <= self.heading_tol + 1e-12
+                math.hypot(x - self.x, y - self.y) <= self.position_tol + GOAL_SLACK
+                and abs(dtheta) <= self.heading_tol + GOAL_SLACK
             )
-        near = np.hypot(np.asarray(x) - self.x, np.asarray(y) - self.y) <= self.position_tol + 1e-12
-        return near & (np.abs(wrap_angle(np.asarray(theta) - self.theta)) <= self.heading_tol + 1e-12)
+        near = np.hypot(np.asarray(x) - self.x, np.asarray(y) - self.y) <= self.position_tol + GOAL_SLACK
+        return near & (np.abs(wrap_angle(np.asarray(theta) - self.theta)) <= self.heading_tol + GOAL_SLACK)
 
-    def samples(self, n_ring: int = 8, shrink: float = 1.0) -> np.ndarray:
-        """Poses in the set: its centre and a ring at ``shrink`` times its radius, at headings
-        ``-shrink delta, 0, shrink delta``."""
+    @property
+    def row(self) -> np.ndarray:
+        """``(x, y, theta, position_tol, heading_tol)``: the set as numba kernels take it (see
+        :func:`in_goal_set`)."""
+        return np.array([self.x, self.y, self.theta, self.position_tol, self.heading_tol])
+
+    def samples(self, n_ring: int = 8, shrink: float = 1.0, n_heading: int = 3) -> np.ndarray:
+        """Poses in the set: its centre and ``n_ring`` positions on a ring at ``shrink`` times its
+        radius, each at ``n_heading`` headings evenly from ``-shrink delta`` to ``shrink delta``
+        (an odd number takes in the goal's own)."""
+        if n_ring < 1 or n_heading < 1:
+            raise ValueError(f"samples needs n_ring >= 1 and n_heading >= 1, got n_ring={n_ring!r}, n_heading={n_heading!r}")
         positions = [(self.x, self.y)]
         r, h = shrink * self.position_tol, shrink * self.heading_tol
         if r > 0:
             a = 2 * np.pi * np.arange(n_ring) / n_ring
             positions += list(zip(self.x + r * np.cos(a), self.y + r * np.sin(a)))
-        headings = [self.theta] if h == 0 else [self.theta - h, self.theta, self.theta + h]
+        headings = [self.theta] if h == 0 else list(self.theta + np.linspace(-h, h, n_heading))
         return np.array([(px, py, q) for px, py in positions for q in headings])
 
     def to_dict(self) -> dict:

@@ -29,6 +29,7 @@ import numpy as np
 from numba import njit, prange
 
 from .geometry import CONTACT, clearance, contact_from, flow_pose, obstacle_clearance, wall_clearance
+from .goal import in_goal_set
 from .interpolation import REACHABLE, interpolate_point
 from .reeds_shepp import (DUBINS_WORDS, RS_WORDS, dubins_path, free_time, free_time_bound, reeds_shepp_best, relative_pose,
                           segment_control)
@@ -93,12 +94,6 @@ def _path_controls(x, y, theta, gx, gy, gtheta, dubins, W, d, dt):
         if left <= 0.0:
             break
     return av, aw, fv, fw, first_duration
-
-
-@njit(cache=True, inline="always")
-def _in_goal(x, y, theta, goal):
-    dtheta = (theta - goal[2] + math.pi) % (2.0 * math.pi) - math.pi
-    return math.hypot(x - goal[0], y - goal[1]) <= goal[3] + 1e-12 and abs(dtheta) <= goal[4] + 1e-12
 
 
 @njit(cache=True)
@@ -270,7 +265,7 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
                                    radius, W, d, reach):
                     continue
                 ex[q], ey[q], et[q] = flow_pose(x, y, theta, cv[q], cw[q], dt, W, d)
-                if _in_goal(ex[q], ey[q], et[q], goal):
+                if in_goal_set(ex[q], ey[q], et[q], goal):
                     return cv[q], cw[q]
                 left[q] = free_time(ex[q], ey[q], et[q], gx, gy, gt, dubins, W, d)
             order = np.argsort(left)

@@ -590,11 +590,17 @@ def target_distances(targets: np.ndarray, W: float, d: float) -> np.ndarray:
     """The free-space time between every two poses of ``targets`` (symmetric: a Reeds-Shepp path
     run backwards is one), for bounds by the triangle inequality
     (:func:`planners.seeding.seed_clear_paths`, :func:`planners.semi_lagrangian.free_times`)."""
-    m = len(targets)
+    out = _pairwise_times(np.ascontiguousarray(targets, dtype=float), float(W), float(d))
+    return np.maximum(out, out.T)
+
+
+@njit(cache=True)
+def _pairwise_times(targets, W, d):
+    m = targets.shape[0]
     out = np.zeros((m, m))
     for a in range(m):
         for b in range(m):
             if a != b:
-                px, py, phi = relative_pose(*targets[a], *targets[b], W, d)
+                px, py, phi = relative_pose(targets[a, 0], targets[a, 1], targets[a, 2], targets[b, 0], targets[b, 1], targets[b, 2], W, d)
                 out[a, b] = reeds_shepp_search(px, py, phi)[0] / W
-    return np.maximum(out, out.T)
+    return out

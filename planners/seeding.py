@@ -14,6 +14,7 @@ import numpy as np
 from numba import njit, prange
 
 from .geometry import collides, first_contact, flow_pose
+from .goal import in_goal_set
 from .reeds_shepp import (DUBINS_WORDS, N_CANDIDATES, RS_WORDS, TIE, TRIANGLE_SLACK, dubins_path, free_time_bound, least_open,
                           rear_axle_spread, reeds_shepp_candidate, reeds_shepp_ties, relative_pose, segment_control,
                           target_distances, tighten)
@@ -23,6 +24,17 @@ from .reeds_shepp import (DUBINS_WORDS, N_CANDIDATES, RS_WORDS, TIE, TRIANGLE_SL
 SET_HORIZON = 0.2
 SET_RING = 8  # sampled positions on the edge of the set, each at the least, middle and greatest heading
 SET_SHRINK = 0.999  # the samples lie just inside the set
+# Within SET_HORIZON, where the values stay fixed, the set's edge sampled densely (positions on
+# the ring, headings from the least to the greatest), and every control's own way into the set:
+# the 27 poses alone left nodes next to the pocket's goal up to 0.04 s (twice their time) above
+# the time to a dense sample of the set.
+SET_NEAR_RING = 32
+SET_NEAR_HEADINGS = 9
+# The search along a control's motion for where it enters the set (see entry_time) advances at
+# least this far per step: a graze of the set shorter than that may be missed, which leaves a
+# looser bound, never a wrong one.
+ENTRY_STEP = 1e-4
+ENTRY_BISECTIONS = 40
 # Poses sampled on a path before its exact check: one that collides proves the path blocked, at
 # the cost of a clearance each, where the exact check of a blocked path near obstacles advances
 # in many short steps before it meets the obstacle (most paths seeding tries in a parking slot).
@@ -192,11 +204,85 @@ def seed_clear_paths(u, fixed, xg, yg, theta, targets, between, horizon, fixed_w
     return counts.sum()
 
 
+@njit(cache=True)
+def entry_time(x, y, theta, v, w, goal, horizon, W, d):
+    """The first time within ``horizon`` at which the constant control ``(v, w)`` takes the pose
+    into the goal set ``goal`` (:attr:`Goal.row`), ``inf`` if it does not.
+
+    Conservative advancement: the centre moves at ``hypot(v, d W w)`` and the heading at ``W |w|``,
+    so the motion cannot enter the set before it has covered the centre's distance to the disc
+    or the heading's to its interval, whichever is longer; once a pose is in, bisection between
+    it and the pose before brings the time down to where the motion enters. Every time returned
+    is one at which the pose is in the set."""
+    rate = W * w
+    speed = math.hypot(v, d * rate)
+    t = 0.0
+    before = 0.0
+    while t <= horizon:
+        px, py, pt = flow_pose(x, y, theta, v, w, t, W, d)
+        if in_goal_set(px, py, pt, goal):
+            lo, hi = before, t
+            for _ in range(ENTRY_BISECTIONS if t > 0.0 else 0):
+                mid = 0.5 * (lo + hi)
+                qx, qy, qt = flow_pose(x, y, theta, v, w, mid, W, d)
+                if in_goal_set(qx, qy, qt, goal):
+                    hi = mid
+                else:
+                    lo = mid
+            return hi
+        gap = math.hypot(px - goal[0], py - goal[1]) - goal[3]
+        turn = abs((pt - goal[2] + math.pi) % (2.0 * math.pi) - math.pi) - goal[4]
+        wait = 0.0
+        if gap > 0.0:
+            wait = gap / speed if speed > 0.0 else np.inf
+        if turn > 0.0:
+            wait = max(wait, turn / abs(rate) if rate != 0.0 else np.inf)
+        before = t
+        t += max(wait, ENTRY_STEP)
+    return np.inf
+
+
+@njit(parallel=True, cache=True)
+def seed_entries(u, fixed, xg, yg, theta, goal, controls, horizon, bounds, edges, footprint, radius, W, d, reach):
+    """At every node not ``fixed`` (laid out ``(theta, x, y)``): the least time within
+    ``horizon`` in which one control of ``controls``, held, takes it into the goal set with a
+    collision-free motion (:func:`entry_time`); ``u`` becomes the least of itself and that time.
+    Next to the set that is its time-to-go, where the sampled poses of
+    :func:`seed_clear_paths` ask for a turn to one of their headings. Returns the number of
+    nodes whose value it lowered."""
+    nt, nx, ny = u.shape
+    speed = 0.0
+    turn = 0.0
+    for c in range(controls.shape[0]):
+        speed = max(speed, math.hypot(controls[c, 0], d * W * controls[c, 1]))
+        turn = max(turn, W * abs(controls[c, 1]))
+    counts = np.zeros(nt * nx, np.int64)
+    for kk in prange(nt * nx):
+        k = kk // nx
+        i = kk % nx
+        if abs((theta[k] - goal[2] + math.pi) % (2.0 * math.pi) - math.pi) - goal[4] > turn * horizon:
+            continue
+        for j in range(ny):
+            if fixed[k, i, j] or math.hypot(xg[i] - goal[0], yg[j] - goal[1]) - goal[3] > speed * horizon:
+                continue
+            best = np.inf
+            for c in range(controls.shape[0]):
+                v, w = controls[c, 0], controls[c, 1]
+                t = entry_time(xg[i], yg[j], theta[k], v, w, goal, min(horizon, best), W, d)
+                if t < best and first_contact(xg[i], yg[j], theta[k], v, w, t, bounds, edges, footprint, radius, W, d, reach) == np.inf:
+                    best = t
+            if best < u[k, i, j]:
+                u[k, i, j] = best
+                counts[kk] += 1
+    return counts.sum()
+
+
 def initial_values(problem, grid, mask: np.ndarray, u: np.ndarray, fixed: np.ndarray, horizon: float) -> int:
     """Zero on the target set, and the exact free-space time wherever it is proven (a
     collision-free free-space path, of at most ``horizon``); for a target set the least such
-    time to its sampled poses (centre and ring, at three headings), kept fixed within
-    ``SET_HORIZON`` and an upper bound for the scheme to improve on beyond.
+    time to its sampled poses (centre and ring, at three headings), and within ``SET_HORIZON``
+    to a denser sample of its edge and along each control into it (:func:`seed_entries`), kept
+    fixed within ``SET_HORIZON`` and an upper bound for the scheme to improve on beyond.
 
     ``u`` and ``fixed`` are laid out ``(theta, x, y)`` (views of either scheme's arrays),
     ``mask`` ``(x, y, theta)``. Returns the number of nodes seeded from a free-space path.
@@ -206,6 +292,7 @@ def initial_values(problem, grid, mask: np.ndarray, u: np.ndarray, fixed: np.nda
     target = np.nonzero((goal.contains(x, y, theta) & mask).transpose(2, 0, 1))
     u[target] = 0.0
     fixed[target] = True
+    unseeded = u >= 1e3
     seeded = 0
     if horizon > 0:
         dubins = car.controls == "dubins"
@@ -220,11 +307,18 @@ def initial_values(problem, grid, mask: np.ndarray, u: np.ndarray, fixed: np.nda
             # and those outside would interpolate across its edge. Beyond, a start the scheme
             # may improve on: the time to the centre alone left the parking slot's start 4.5%
             # high, the sampled poses 0.3%.
-            targets = np.ascontiguousarray(goal.samples(n_ring=SET_RING, shrink=SET_SHRINK))
-            # (Dubins times are not symmetric: no bounds between its targets)
-            between = np.full((len(targets), len(targets)), np.inf) if dubins else target_distances(targets, car.W, car.d)
-            seeded = int(seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, targets, between, float(horizon), SET_HORIZON,
-                                          *args))
+            near = min(float(horizon), SET_HORIZON)
+            for targets, within in ((goal.samples(n_ring=SET_RING, shrink=SET_SHRINK), float(horizon)),
+                                    (goal.samples(n_ring=SET_NEAR_RING, shrink=SET_SHRINK, n_heading=SET_NEAR_HEADINGS), near)):
+                targets = np.ascontiguousarray(targets)
+                # (Dubins times are not symmetric: no bounds between its targets)
+                between = np.full((len(targets), len(targets)), np.inf) if dubins else target_distances(targets, car.W, car.d)
+                # none fixed yet (-1): the denser sample and the entries may lower them still
+                seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, targets, between, within, -1.0, *args)
+            seed_entries(u, fixed, grid.x, grid.y, grid.theta, goal.row, np.ascontiguousarray(car.control_set, dtype=float), near,
+                         *problem.geometry.motion_args)
+            fixed |= u <= SET_HORIZON
+            seeded = int(np.count_nonzero(unseeded & (u < 1e3)))
     if not (u < 1e3).any():
         # A point goal between nodes and nothing seeded: zero at its nearest node, as the paper does.
         i, j, k = grid.nearest(goal.x, goal.y, goal.theta)

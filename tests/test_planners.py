@@ -1011,3 +1011,74 @@ def test_a_raised_node_next_to_the_goal_falls_back_in_one_update():
         u[k, i, j] = value
     restored = np.array(restored)
     assert np.abs(restored).max() < 1e-8, np.abs(restored).max()
+
+
+def test_entry_time_is_where_the_motion_first_enters_the_goal_set(car):
+    """Against the motion sampled every 10 µs (``Car.flow``, ``Goal.contains``): the entry time is
+    that of the first pose in the set, to within the sampling, and its pose lies in the set."""
+    from planners.seeding import entry_time
+
+    goal = Goal(0.5, 0.5, 0.3, position_tol=0.02, heading_tol=0.1)
+    rng = np.random.default_rng(4)
+    ts = np.arange(0.0, 0.2, 1e-5)
+    found = 0
+    for _ in range(150):
+        start = np.array([0.5 + rng.uniform(-0.08, 0.08), 0.5 + rng.uniform(-0.08, 0.08), 0.3 + rng.uniform(-0.8, 0.8)])
+        for v, w in car.control_set:
+            poses = car.flow(start, (v, w), ts)
+            inside = goal.contains(poses[:, 0], poses[:, 1], poses[:, 2])
+            t = entry_time(*start, v, w, goal.row, 0.2, car.W, car.d)
+            if inside.any():
+                found += 1
+                assert ts[np.argmax(inside)] - 1e-5 <= t <= ts[np.argmax(inside)]
+            if t < np.inf:
+                assert goal.contains(*(float(a) for a in car.flow(start, (v, w), t)))
+            else:
+                assert not inside.any()
+    assert found > 30
+
+
+def test_values_next_to_a_goal_set_are_below_two_independent_bounds(car):
+    """Where seeding fixes a goal set's values (within 0.2 s of it, the parking slot), each is
+    at most the quickest of two collision-free paths worked out independently: a control held
+    until the pose is in the set (sampled every 0.1 ms, checked by ``motion_clear``), and the
+    free-space path to the nearest of 6,720 poses filling the set (checked by ``rows_clear``; the
+    27 poses alone were up to 0.04 s, twice the time, above it next to the pocket's goal); and
+    at least the time the centre needs to reach the set's disc at its greatest speed."""
+    from hjenv.maps import load_map
+    from planners.seeding import initial_values
+
+    sc = load_map("parallel_parking")
+    goal = Goal(*sc.goals[0], position_tol=0.02, heading_tol=0.1)
+    problem = Problem(car, sc.workspace(), goal)
+    grid = sc.grid((101, 101, 48))
+    mask = problem.admissible_mask(grid)
+    u = np.where(mask, 1e6, np.inf).transpose(2, 0, 1).copy()
+    fixed = ~mask.transpose(2, 0, 1).copy()
+    initial_values(problem, grid, mask, u, fixed, 0.5)
+    k, i, j = np.nonzero(fixed & (u > 0) & (u < 1e3))
+    assert len(k) > 80
+    a = np.linspace(0, 2 * np.pi, 64, endpoint=False)
+    A, R, H = np.meshgrid(a, goal.position_tol * np.linspace(0, 1, 5), goal.theta + goal.heading_tol * np.linspace(-1, 1, 21), indexing="ij")
+    dense = np.stack([goal.x + R * np.cos(A), goal.y + R * np.sin(A), H], -1).reshape(-1, 3)
+    ts = np.arange(0.0, 0.2, 1e-4)
+    speed = np.hypot(1.0, car.W * car.d)
+    hits = 0
+    for n in np.random.default_rng(2).choice(len(k), min(len(k), 150), replace=False):
+        start = np.array([grid.x[i[n]], grid.y[j[n]], grid.theta[k[n]]])
+        times = free_space_time(car, start[None], dense)
+        best = dense[np.argmin(times)]
+        sampled = times.min() if problem.rows_clear(start, free_space_path(car, start, best)) else np.inf
+        entry = np.inf
+        for v, w in car.control_set:
+            poses = car.flow(start, (v, w), ts)
+            inside = goal.contains(poses[:, 0], poses[:, 1], poses[:, 2])
+            if inside.any() and problem.motion_clear(start, (v, w), ts[np.argmax(inside)]):
+                entry = min(entry, ts[np.argmax(inside)])
+        value = u[k[n], i[n], j[n]]
+        # the seeding's own sample of the set is sparser than this one: a path to it may be
+        # longer by a little (2.4 ms at most here)
+        assert value <= min(entry, sampled + 3e-3)
+        hits += entry < np.inf
+        assert value >= (np.hypot(start[0] - goal.x, start[1] - goal.y) - goal.position_tol) / speed - 1e-9
+    assert hits > 20
