@@ -9,7 +9,10 @@ at most zero (linear between the output times, every ``--dt`` seconds out to ``-
 The truth is the free-space time to the nearest of a dense sample of the set (an upper bound
 within a hair of the exact time, see ``bench_truth.dense_goal_samples``), on random starts whose
 optimal path keeps clear of the walls (hj_reachability has none; this solver's domain has walls
-at its edge). Prints the machine, each solver's seconds (after a warm-up) and its errors.
+at its edge). Prints the machine, each solver's seconds (after a warm-up) and its errors, then
+this solver on the coarser grids of ``--coarser``, and the time ratio at equal accuracy: against
+the coarsest of them whose mean, p95 and max errors are no larger than hj_reachability's on its
+grid.
 
     pip install -e ".[compare]"            # hj-reachability, with JAX (not in "all")
     python benchmarks/bench_hj_reachability.py
@@ -109,11 +112,16 @@ def hj_minimum_time(car: Car, shape, starts: np.ndarray, horizon: float, dt: flo
     return out, seconds
 
 
-def report(name: str, seconds: float, u: np.ndarray, truth: np.ndarray) -> None:
+def report(name: str, seconds: float, u: np.ndarray, truth: np.ndarray) -> tuple[float, float, float]:
+    """Prints one solver's line; returns its mean, p95 and max error (``inf`` where a start is
+    not reached: no error can be claimed then)."""
     e = u / truth - 1
     finite = np.isfinite(e)
-    print(f"{name:18s} {seconds:8.2f} s   mean {100 * e[finite].mean():+.2f}%  p95 {100 * np.percentile(e[finite], 95):+.2f}%  "
+    print(f"{name:24s} {seconds:8.2f} s   mean {100 * e[finite].mean():+.2f}%  p95 {100 * np.percentile(e[finite], 95):+.2f}%  "
           f"max {100 * e[finite].max():+.2f}%  min {100 * e[finite].min():+.2f}%  not reached {int((~finite).sum())}")
+    if not finite.all():
+        return np.inf, np.inf, np.inf
+    return float(e.mean()), float(np.percentile(e, 95)), float(e.max())
 
 
 def main(argv=None) -> None:
@@ -122,6 +130,8 @@ def main(argv=None) -> None:
     parser.add_argument("--starts", type=int, default=1000)
     parser.add_argument("--horizon", type=float, default=3.0, help="hj_reachability's time horizon, s (default 3)")
     parser.add_argument("--dt", type=float, default=0.02, help="hj_reachability's output times, s apart (default 0.02)")
+    parser.add_argument("--coarser", nargs="*", default=["21x21x16", "31x31x24", "41x41x32", "51x51x36", "61x61x48", "81x81x60"],
+                        help="this solver's grids for the ratio at equal accuracy, coarsest first (default 21x21x16 ... 81x81x60)")
     args = parser.parse_args(argv)
     shape = tuple(int(v) for v in args.grid.split("x"))
     import jax
@@ -139,9 +149,20 @@ def main(argv=None) -> None:
     vf = solve(car, grid, goal=GOAL, quiet=True)
     ours = vf.time_to_go(*starts.T)
     theirs, seconds = hj_minimum_time(car, shape, starts, args.horizon, args.dt)
-    report("this solver", vf.info.seconds, ours, truth)
-    report("hj_reachability", seconds, theirs, truth)
-    print(f"hj_reachability / this solver: {seconds / vf.info.seconds:.0f} times the time")
+    report(f"this solver {args.grid}", vf.info.seconds, ours, truth)
+    target = report(f"hj_reachability {args.grid}", seconds, theirs, truth)
+    print(f"hj_reachability / this solver on the same grid: {seconds / vf.info.seconds:.0f} times the time")
+    equal = None  # the coarsest grid at least as accurate as hj_reachability (mean, p95 and max)
+    for text in args.coarser:
+        coarse = solve(car, Grid(tuple(int(v) for v in text.split("x"))), goal=GOAL, quiet=True)
+        errors = report(f"this solver {text}", coarse.info.seconds, coarse.time_to_go(*starts.T), truth)
+        if equal is None and all(e <= t for e, t in zip(errors, target)):
+            equal = (text, coarse.info.seconds)
+    if equal is None:
+        print("none of the coarser grids is as accurate as hj_reachability's")
+    else:
+        print(f"at equal or better accuracy (mean, p95 and max): this solver on {equal[0]} in {equal[1]:.3f} s, "
+              f"hj_reachability on {args.grid} in {seconds:.1f} s: {seconds / equal[1]:.0f} times the time")
 
 
 if __name__ == "__main__":

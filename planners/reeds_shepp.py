@@ -590,17 +590,24 @@ def target_distances(targets: np.ndarray, W: float, d: float) -> np.ndarray:
     """The free-space time between every two poses of ``targets`` (symmetric: a Reeds-Shepp path
     run backwards is one), for bounds by the triangle inequality
     (:func:`planners.seeding.seed_clear_paths`, :func:`planners.semi_lagrangian.free_times`)."""
-    out = _pairwise_times(np.ascontiguousarray(targets, dtype=float), float(W), float(d))
-    return np.maximum(out, out.T)
+    return _pairwise_times(np.ascontiguousarray(targets, dtype=float), float(W), float(d))
 
 
-@njit(cache=True)
+@njit(parallel=True, cache=True)
 def _pairwise_times(targets, W, d):
     m = targets.shape[0]
     out = np.zeros((m, m))
-    for a in range(m):
-        for b in range(m):
-            if a != b:
-                px, py, phi = relative_pose(targets[a, 0], targets[a, 1], targets[a, 2], targets[b, 0], targets[b, 1], targets[b, 2], W, d)
-                out[a, b] = reeds_shepp_search(px, py, phi)[0] / W
+    # row q's pairs beyond the diagonal together with row m - 1 - q's: m - 1 pairs per task
+    for q in prange((m + 1) // 2):
+        _times_beyond(targets, W, d, q, out)
+        if m - 1 - q != q:
+            _times_beyond(targets, W, d, m - 1 - q, out)
     return out
+
+
+@njit(cache=True)
+def _times_beyond(targets, W, d, a, out):
+    """The times from target ``a`` to those after it, both ways (a path run backwards is one)."""
+    for b in range(a + 1, targets.shape[0]):
+        px, py, phi = relative_pose(targets[a, 0], targets[a, 1], targets[a, 2], targets[b, 0], targets[b, 1], targets[b, 2], W, d)
+        out[a, b] = out[b, a] = reeds_shepp_search(px, py, phi)[0] / W

@@ -28,8 +28,11 @@ SET_SHRINK = 0.999  # the samples lie just inside the set
 # the ring, headings from the least to the greatest), and every control's own way into the set:
 # the 27 poses alone left nodes next to the pocket's goal up to 0.04 s (twice their time) above
 # the time to a dense sample of the set.
-SET_NEAR_RING = 32
+SET_NEAR_RING = 24
 SET_NEAR_HEADINGS = 9
+# ... at the nodes whose time to the 27 poses is at most SET_HORIZON and this (the denser sample
+# lowered none by more than 0.04 s next to the pocket's goal).
+SET_NEAR_SLACK = 0.1
 # The search along a control's motion for where it enters the set (see entry_time) advances at
 # least this far per step: a graze of the set shorter than that may be missed, which leaves a
 # looser bound, never a wrong one.
@@ -313,8 +316,10 @@ def initial_values(problem, grid, mask: np.ndarray, u: np.ndarray, fixed: np.nda
                 targets = np.ascontiguousarray(targets)
                 # (Dubins times are not symmetric: no bounds between its targets)
                 between = np.full((len(targets), len(targets)), np.inf) if dubins else target_distances(targets, car.W, car.d)
-                # none fixed yet (-1): the denser sample and the entries may lower them still
-                seed_clear_paths(u, fixed, grid.x, grid.y, grid.theta, targets, between, within, -1.0, *args)
+                # none fixed yet (-1): the denser sample and the entries may lower them still; the
+                # denser sample only where the sparse one is within SET_NEAR_SLACK of the horizon
+                skip = fixed if within > near else fixed | (u > near + SET_NEAR_SLACK)
+                seed_clear_paths(u, skip.copy(), grid.x, grid.y, grid.theta, targets, between, within, -1.0, *args)
             seed_entries(u, fixed, grid.x, grid.y, grid.theta, goal.row, np.ascontiguousarray(car.control_set, dtype=float), near,
                          *problem.geometry.motion_args)
             fixed |= u <= SET_HORIZON
