@@ -214,14 +214,15 @@ def entry_time(x, y, theta, v, w, goal, horizon, W, d):
 
     Conservative advancement: the centre moves at ``hypot(v, d W w)`` and the heading at ``W |w|``,
     so the motion cannot enter the set before it has covered the centre's distance to the disc
-    or the heading's to its interval, whichever is longer; once a pose is in, bisection between
-    it and the pose before brings the time down to where the motion enters. Every time returned
-    is one at which the pose is in the set."""
+    or the heading's to its interval, whichever is longer (and no step is shorter than
+    ``ENTRY_STEP`` nor ends beyond ``horizon``, whose pose is tried last); once a pose is in,
+    bisection between it and the pose before brings the time down to where the motion enters.
+    Every time returned is one at which the pose is in the set."""
     rate = W * w
     speed = math.hypot(v, d * rate)
     t = 0.0
     before = 0.0
-    while t <= horizon:
+    while True:
         px, py, pt = flow_pose(x, y, theta, v, w, t, W, d)
         if in_goal_set(px, py, pt, goal):
             lo, hi = before, t
@@ -240,25 +241,63 @@ def entry_time(x, y, theta, v, w, goal, horizon, W, d):
             wait = gap / speed if speed > 0.0 else np.inf
         if turn > 0.0:
             wait = max(wait, turn / abs(rate) if rate != 0.0 else np.inf)
+        if t >= horizon:
+            return np.inf
         before = t
-        t += max(wait, ENTRY_STEP)
-    return np.inf
+        t = min(t + max(wait, ENTRY_STEP), horizon)  # the horizon's own pose is tried last
 
 
-@njit(parallel=True, cache=True)
-def seed_entries(u, fixed, xg, yg, theta, goal, controls, horizon, bounds, edges, footprint, radius, W, d, reach):
-    """At every node not ``fixed`` (laid out ``(theta, x, y)``): the least time within
-    ``horizon`` in which one control of ``controls``, held, takes it into the goal set with a
-    collision-free motion (:func:`entry_time`); ``u`` becomes the least of itself and that time.
-    Next to the set that is its time-to-go, where the sampled poses of
-    :func:`seed_clear_paths` ask for a turn to one of their headings. Returns the number of
-    nodes whose value it lowered."""
-    nt, nx, ny = u.shape
+@njit(cache=True, inline="always")
+def _reach_limits(controls, W, d):
+    """The fastest the centre moves and the heading turns under ``controls``."""
     speed = 0.0
     turn = 0.0
     for c in range(controls.shape[0]):
         speed = max(speed, math.hypot(controls[c, 0], d * W * controls[c, 1]))
         turn = max(turn, W * abs(controls[c, 1]))
+    return speed, turn
+
+
+@njit(cache=True)
+def least_entry(x, y, theta, goal, controls, cost, horizon, bounds, edges, footprint, radius, W, d, reach):
+    """The least cost (``cost``: each control's per unit time, 1 for time) of holding one control
+    of ``controls`` until it takes the pose into the goal set, within ``horizon`` and with a
+    collision-free motion (:func:`entry_time`), ``inf`` if none does or the goal is a single
+    pose or heading (no motion enters a set without volume). An upper bound on the pose's value,
+    and next to the set the value itself."""
+    if goal[3] <= 0.0 or goal[4] <= 0.0:
+        return np.inf
+    speed, turn = _reach_limits(controls, W, d)
+    if (math.hypot(x - goal[0], y - goal[1]) - goal[3] > speed * horizon
+            or abs((theta - goal[2] + math.pi) % (2.0 * math.pi) - math.pi) - goal[4] > turn * horizon):
+        return np.inf
+    best = np.inf
+    for c in range(controls.shape[0]):
+        v, w = controls[c, 0], controls[c, 1]
+        t = entry_time(x, y, theta, v, w, goal, min(horizon, best / cost[c]), W, d)
+        if cost[c] * t < best and first_contact(x, y, theta, v, w, t, bounds, edges, footprint, radius, W, d, reach) == np.inf:
+            best = cost[c] * t
+    return best
+
+
+@njit(parallel=True, cache=True)
+def least_entries(x, y, theta, goal, controls, cost, horizon, bounds, edges, footprint, radius, W, d, reach):
+    """:func:`least_entry` at each pose of the arrays ``x, y, theta``."""
+    out = np.empty(x.shape[0])
+    for n in prange(x.shape[0]):
+        out[n] = least_entry(x[n], y[n], theta[n], goal, controls, cost, horizon, bounds, edges, footprint, radius, W, d, reach)
+    return out
+
+
+@njit(parallel=True, cache=True)
+def seed_entries(u, fixed, xg, yg, theta, goal, controls, horizon, bounds, edges, footprint, radius, W, d, reach):
+    """At every node not ``fixed`` (laid out ``(theta, x, y)``): ``u`` becomes the least of
+    itself and :func:`least_entry`. Next to the set that is its time-to-go, where the sampled
+    poses of :func:`seed_clear_paths` ask for a turn to one of their headings. Returns the
+    number of nodes whose value it lowered."""
+    nt, nx, ny = u.shape
+    speed, turn = _reach_limits(controls, W, d)
+    time = np.ones(controls.shape[0])  # the time-optimal problem's (seeding is not used with energy)
     counts = np.zeros(nt * nx, np.int64)
     for kk in prange(nt * nx):
         k = kk // nx
@@ -268,12 +307,7 @@ def seed_entries(u, fixed, xg, yg, theta, goal, controls, horizon, bounds, edges
         for j in range(ny):
             if fixed[k, i, j] or math.hypot(xg[i] - goal[0], yg[j] - goal[1]) - goal[3] > speed * horizon:
                 continue
-            best = np.inf
-            for c in range(controls.shape[0]):
-                v, w = controls[c, 0], controls[c, 1]
-                t = entry_time(xg[i], yg[j], theta[k], v, w, goal, min(horizon, best), W, d)
-                if t < best and first_contact(xg[i], yg[j], theta[k], v, w, t, bounds, edges, footprint, radius, W, d, reach) == np.inf:
-                    best = t
+            best = least_entry(xg[i], yg[j], theta[k], goal, controls, time, horizon, bounds, edges, footprint, radius, W, d, reach)
             if best < u[k, i, j]:
                 u[k, i, j] = best
                 counts[kk] += 1

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import interpolation
+from . import interpolation, seeding
 from .atomic import atomic_write
 from .car import Car, running_cost
 from .exact import flow_rows, free_space_path, free_space_time
@@ -127,6 +127,12 @@ class ValueFunction:
         dx, dy, dt = self.grid.spacing
         px, py, pt = (np.ascontiguousarray(a.ravel()) for a in (x, y, theta))
         out = interpolation.interpolate(self._u, self.grid.xlim[0], self.grid.ylim[0], dx, dy, dt, px, py, pt)
+        if not self.goal.is_point:
+            # Within a step of a goal set (the scheme's, two cells) the interpolation mixes the
+            # set's zeros with the values beside it; a control held into the set is a path, an
+            # upper bound on the value (the one seeding gives the nodes there, see
+            # seeding.least_entry).
+            out = np.minimum(out, self.entry_values(px, py, pt))
         if check_collision:
             collides = np.asarray(self.problem.collides(px, py, pt)).reshape(-1)
             near_wall = np.flatnonzero((out >= interpolation.REACHABLE) & ~collides)
@@ -137,6 +143,14 @@ class ValueFunction:
         out[out >= interpolation.REACHABLE] = np.inf
         out = out.reshape(shape)
         return out if shape else float(out)
+
+    def entry_values(self, x, y, theta) -> np.ndarray:
+        """The least cost of holding one control until the pose is in the goal set, within the
+        lookahead step and collision-free (``inf`` elsewhere and for a point goal): flat arrays
+        of poses (see :func:`planners.seeding.least_entry`)."""
+        return seeding.least_entries(x, y, theta, self.goal.row, np.ascontiguousarray(self.car.control_set, dtype=float),
+                                     np.ascontiguousarray(self.cost_rate, dtype=float), self.lookahead,
+                                     *self.problem.geometry.motion_args)
 
     def gradient(self, x, y, theta) -> np.ndarray:
         """``(u_x, u_y, u_theta)`` by central differences of the interpolant, shape ``(..., 3)``."""

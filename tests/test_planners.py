@@ -1082,3 +1082,37 @@ def test_values_next_to_a_goal_set_are_below_two_independent_bounds(car):
         hits += entry < np.inf
         assert value >= (np.hypot(start[0] - goal.x, start[1] - goal.y) - goal.position_tol) / speed - 1e-9
     assert hits > 20
+
+
+def test_time_to_go_next_to_a_goal_set_is_no_more_than_driving_straight_in(car):
+    """Between the nodes within a step of a goal set, where the interpolation mixes the set's
+    zeros with the values beside it, the time-to-go is at most that of holding a control until
+    the pose is in the set (the motion sampled every 10 µs with ``Car.flow`` and
+    ``Goal.contains``); and the expert's numba kernel reads the same values there."""
+    from planners.interpolation import interpolate_point
+    from planners.policy import _value_at
+
+    goal = Goal(0.5, 0.5, 0.0, position_tol=0.02, heading_tol=0.1)
+    vf = solve(car, Grid((61, 61, 36)), goal=goal, quiet=True)
+    rng = np.random.default_rng(7)
+    a, r = rng.uniform(0, 2 * np.pi, 400), rng.uniform(0.02, 0.05, 400)
+    poses = np.stack([0.5 + r * np.cos(a), 0.5 + r * np.sin(a), rng.uniform(-0.4, 0.4, 400)], -1)
+    ts = np.arange(0.0, vf.lookahead, 1e-5)
+    dx, dy, dt = vf.grid.spacing
+    grid = np.array([vf.grid.xlim[0], vf.grid.ylim[0], dx, dy, dt])
+    controls, cost = car.control_set.astype(float), vf.cost_rate.astype(float)
+    entered = above = 0
+    for pose in poses:
+        entry = np.inf
+        for v, w in car.control_set:
+            ends = car.flow(pose, (v, w), ts)
+            inside = goal.contains(ends[:, 0], ends[:, 1], ends[:, 2])
+            if inside.any():
+                entry = min(entry, ts[np.argmax(inside)])
+        value = vf.time_to_go(*pose)
+        assert value <= entry
+        entered += entry < np.inf
+        kernel = _value_at(*pose, vf.theta_major, grid, vf.lookahead, goal.row, controls, cost, *vf.problem.geometry.motion_args)
+        assert kernel == value
+        above += interpolate_point(vf.theta_major, *grid, *pose) > entry + 1e-6  # the interpolation alone
+    assert entered > 50 and above > 10
