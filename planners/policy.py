@@ -31,9 +31,9 @@ from numba import njit, prange
 from .geometry import CONTACT, clearance, contact_from, flow_pose, obstacle_clearance, wall_clearance
 from .goal import in_goal_set
 from .interpolation import REACHABLE, interpolate_point
-from .reeds_shepp import (DUBINS_WORDS, RS_WORDS, dubins_path, free_time, free_time_bound, reeds_shepp_best, relative_pose,
-                          segment_control)
-from .seeding import free_path_time, least_entry
+from .reeds_shepp import (DUBINS_WORDS, RS_WORDS, dubins_path, free_time, free_time_bound, reeds_shepp_best, reeds_shepp_ties,
+                          relative_pose, segment_control)
+from .seeding import free_path_time, least_entry, shortest_clear
 from .value_function import LOOKAHEAD_STEPS  # the same horizons as ValueFunction.lookahead_values
 
 N_CHECKED = 5  # near the goal: the best candidates whose onward manoeuvre is checked
@@ -175,6 +175,10 @@ def _handover_target(x, y, theta, goal, targets, offsets, between, handover, dub
     key = np.empty(m)
     exact = np.zeros(m, dtype=np.bool_)
     alive = np.ones(m, dtype=np.bool_)
+    # each exact search's answer, for the collision check of its path (Reeds-Shepp only)
+    found = np.empty((m, 10))
+    winners = np.empty(m, np.int64)
+    ties = np.empty(m, np.int64)
     for k in range(m):
         key[k] = max(free_time_bound(x, y, c, s, theta, targets[k, 0], targets[k, 1], targets[k, 2], W, d), t_centre - offsets[k])
         if key[k] > handover:
@@ -187,7 +191,14 @@ def _handover_target(x, y, theta, goal, targets, offsets, between, handover, dub
         if best < 0:
             return -1, np.inf
         if not exact[best]:
-            t = free_time(x, y, theta, targets[best, 0], targets[best, 1], targets[best, 2], dubins, W, d)
+            if dubins:
+                t = free_time(x, y, theta, targets[best, 0], targets[best, 1], targets[best, 2], dubins, W, d)
+            else:
+                px, py, phi = relative_pose(x, y, theta, targets[best, 0], targets[best, 1], targets[best, 2], W, d)
+                L, winners[best], word, s0, s1, s2, s3, s4, ties[best] = reeds_shepp_ties(px, py, phi, np.inf)
+                found[best, 0], found[best, 1], found[best, 2], found[best, 3] = px, py, phi, L
+                found[best, 4], found[best, 5], found[best, 6], found[best, 7], found[best, 8], found[best, 9] = word, s0, s1, s2, s3, s4
+                t = L / W
             key[best] = t
             exact[best] = True
             alive[best] = t <= handover
@@ -196,8 +207,13 @@ def _handover_target(x, y, theta, goal, targets, offsets, between, handover, dub
                     key[k] = max(key[k], t - between[best, k] - 1e-9)  # the slack: the formulas' rounding
                     alive[k] = key[k] <= handover
             continue
-        _, ok = free_path_time(x, y, theta, targets[best, 0], targets[best, 1], targets[best, 2], dubins, handover + 1e-9,
-                               bounds, edges, footprint, radius, W, d, reach)
+        if dubins:
+            _, ok = free_path_time(x, y, theta, targets[best, 0], targets[best, 1], targets[best, 2], dubins, handover + 1e-9,
+                                   bounds, edges, footprint, radius, W, d, reach)
+        else:
+            f = found[best]
+            ok = shortest_clear(x, y, theta, f[0], f[1], f[2], f[3], winners[best], int(f[4]), f[5], f[6], f[7], f[8], f[9], ties[best],
+                                bounds, edges, footprint, radius, W, d, reach)
         if ok:
             return best, key[best]
         alive[best] = False
