@@ -33,7 +33,7 @@ from .goal import in_goal_set
 from .interpolation import REACHABLE, interpolate_point
 from .reeds_shepp import (DUBINS_WORDS, RS_WORDS, dubins_path, free_time, free_time_bound, reeds_shepp_best, reeds_shepp_ties,
                           relative_pose, segment_control)
-from .seeding import free_path_time, least_entry, shortest_clear
+from .seeding import free_path_time, least_entry, may_enter, reach_limits, shortest_clear
 from .value_function import LOOKAHEAD_STEPS  # the same horizons as ValueFunction.lookahead_values
 
 N_CHECKED = 5  # near the goal: the best candidates whose onward manoeuvre is checked
@@ -97,16 +97,20 @@ def _path_controls(x, y, theta, gx, gy, gtheta, dubins, W, d, dt):
 
 
 @njit(cache=True)
-def _value_at(x, y, theta, u, grid, tau, goal, controls, cost, bounds, edges, footprint, radius, W, d, reach):
+def _value_at(x, y, theta, u, grid, tau, goal, controls, cost, limits, bounds, edges, footprint, radius, W, d, reach):
     """The value at a pose as ``ValueFunction.time_to_go`` gives it without the collision test:
     the interpolation of ``u``, or holding a control into the goal set within the lookahead step
-    ``tau`` where that is less (``seeding.least_entry``); ``>= REACHABLE`` where neither reaches."""
+    ``tau`` where that is less (``seeding.least_entry``; ``limits``: ``seeding.reach_limits`` of
+    the controls); ``>= REACHABLE`` where neither reaches."""
     q = interpolate_point(u, grid[0], grid[1], grid[2], grid[3], grid[4], x, y, theta)
-    return min(q, least_entry(x, y, theta, goal, controls, cost, tau, bounds, edges, footprint, radius, W, d, reach))
+    if not may_enter(x, y, theta, goal, tau, limits[0], limits[1]):
+        return q  # (most poses: spared the call)
+    return min(q, least_entry(x, y, theta, goal, controls, cost, tau, limits[0], limits[1], bounds, edges, footprint, radius, W, d, reach))
 
 
 @njit(cache=True)
-def _lookahead(x, y, theta, v, w, c, u, grid, tau, clear0, speed, goal, controls, cost, bounds, edges, footprint, radius, W, d, reach):
+def _lookahead(x, y, theta, v, w, c, u, grid, tau, clear0, speed, goal, controls, cost, limits, bounds, edges, footprint, radius, W, d,
+               reach):
     """``min_h [h cost[c] + u(flow(s, c, h))]`` for control ``c = (v, w)`` over the lookahead
     horizons while each foot is clear (``>= REACHABLE`` where no foot is reachable): a foot inside
     an obstacle would read the ghosts' values (see :mod:`planners.semi_lagrangian`); ``u`` at a
@@ -118,7 +122,7 @@ def _lookahead(x, y, theta, v, w, c, u, grid, tau, clear0, speed, goal, controls
         fx, fy, ft = flow_pose(x, y, theta, v, w, n * tau, W, d)
         if clear0 - speed * n * tau <= CONTACT and clearance(fx, fy, ft, bounds, edges, footprint, radius) <= CONTACT:
             break
-        q = _value_at(fx, fy, ft, u, grid, tau, goal, controls, cost, bounds, edges, footprint, radius, W, d, reach)
+        q = _value_at(fx, fy, ft, u, grid, tau, goal, controls, cost, limits, bounds, edges, footprint, radius, W, d, reach)
         if q < REACHABLE:
             best = min(best, n * tau * cost[c] + q)
     return best if best < np.inf else 2.0 * REACHABLE
@@ -304,6 +308,7 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
                     return cv[q], cw[q]
     # the lookahead minimiser among the controls whose step is collision-free
     m = controls.shape[0]
+    limits = reach_limits(controls, W, d)
     q_best = np.full(m, np.inf)
     clear = np.zeros(m, dtype=np.bool_)
     for c in range(m):
@@ -313,8 +318,8 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
             continue
         clear[c] = True
         speed = _body_speed(v, w, rear_reach, W)
-        q_best[c] = _lookahead(x, y, theta, v, w, c, u, grid, tau, clear0, speed, goal, controls, cost, bounds, edges, footprint, radius,
-                               W, d, reach)
+        q_best[c] = _lookahead(x, y, theta, v, w, c, u, grid, tau, clear0, speed, goal, controls, cost, limits, bounds, edges, footprint,
+                               radius, W, d, reach)
     if not clear.any():
         return 0.0, 0.0  # every step collides: stand still
     if n_recent > 0:
@@ -347,7 +352,7 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
     for c in range(m):
         if clear[c]:
             ex1, ey1, et1 = flow_pose(x, y, theta, controls[c, 0], controls[c, 1], dt, W, d)
-            val = _value_at(ex1, ey1, et1, u, grid, tau, goal, controls, cost, bounds, edges, footprint, radius, W, d, reach)
+            val = _value_at(ex1, ey1, et1, u, grid, tau, goal, controls, cost, limits, bounds, edges, footprint, radius, W, d, reach)
             if val < q_end:
                 best, q_end = c, val
     if best < 0 or not q_end < REACHABLE:

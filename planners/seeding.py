@@ -257,9 +257,10 @@ def entry_time(x, y, theta, v, w, goal, horizon, W, d):
         t = min(t + max(wait, ENTRY_STEP), horizon)  # the horizon's own pose is tried last
 
 
-@njit(cache=True, inline="always")
-def _reach_limits(controls, W, d):
-    """The fastest the centre moves and the heading turns under ``controls``."""
+@njit(cache=True)
+def reach_limits(controls, W, d):
+    """The fastest the centre moves and the heading turns under ``controls`` (for
+    :func:`least_entry`)."""
     speed = 0.0
     turn = 0.0
     for c in range(controls.shape[0]):
@@ -268,18 +269,23 @@ def _reach_limits(controls, W, d):
     return speed, turn
 
 
+@njit(cache=True, inline="always")
+def may_enter(x, y, theta, goal, horizon, speed, turn):
+    """Whether a motion whose centre moves at most ``speed`` and whose heading turns at most
+    ``turn`` can enter the goal set within ``horizon`` (never, for a set without volume)."""
+    return (goal[3] > 0.0 and goal[4] > 0.0 and math.hypot(x - goal[0], y - goal[1]) - goal[3] <= speed * horizon
+            and abs((theta - goal[2] + math.pi) % (2.0 * math.pi) - math.pi) - goal[4] <= turn * horizon)
+
+
 @njit(cache=True)
-def least_entry(x, y, theta, goal, controls, cost, horizon, bounds, edges, footprint, radius, W, d, reach):
+def least_entry(x, y, theta, goal, controls, cost, horizon, speed, turn, bounds, edges, footprint, radius, W, d, reach):
     """The least cost (``cost``: each control's per unit time, 1 for time) of holding one control
     of ``controls`` until it takes the pose into the goal set, within ``horizon`` and with a
     collision-free motion (:func:`entry_time`), ``inf`` if none does or the goal is a single
     pose or heading (no motion enters a set without volume). An upper bound on the pose's value,
-    and next to the set the value itself."""
-    if goal[3] <= 0.0 or goal[4] <= 0.0:
-        return np.inf
-    speed, turn = _reach_limits(controls, W, d)
-    if (math.hypot(x - goal[0], y - goal[1]) - goal[3] > speed * horizon
-            or abs((theta - goal[2] + math.pi) % (2.0 * math.pi) - math.pi) - goal[4] > turn * horizon):
+    and next to the set the value itself. ``speed, turn``: :func:`reach_limits` of the controls
+    (poses farther from the set than they reach within ``horizon`` cost two tests)."""
+    if not may_enter(x, y, theta, goal, horizon, speed, turn):
         return np.inf
     best = np.inf
     for c in range(controls.shape[0]):
@@ -294,8 +300,10 @@ def least_entry(x, y, theta, goal, controls, cost, horizon, bounds, edges, footp
 def least_entries(x, y, theta, goal, controls, cost, horizon, bounds, edges, footprint, radius, W, d, reach):
     """:func:`least_entry` at each pose of the arrays ``x, y, theta``."""
     out = np.empty(x.shape[0])
+    speed, turn = reach_limits(controls, W, d)
     for n in prange(x.shape[0]):
-        out[n] = least_entry(x[n], y[n], theta[n], goal, controls, cost, horizon, bounds, edges, footprint, radius, W, d, reach)
+        out[n] = least_entry(x[n], y[n], theta[n], goal, controls, cost, horizon, speed, turn, bounds, edges, footprint, radius, W, d,
+                             reach)
     return out
 
 
@@ -306,7 +314,7 @@ def seed_entries(u, fixed, xg, yg, theta, goal, controls, horizon, bounds, edges
     poses of :func:`seed_clear_paths` ask for a turn to one of their headings. Returns the
     number of nodes whose value it lowered."""
     nt, nx, ny = u.shape
-    speed, turn = _reach_limits(controls, W, d)
+    speed, turn = reach_limits(controls, W, d)
     time = np.ones(controls.shape[0])  # the time-optimal problem's (seeding is not used with energy)
     counts = np.zeros(nt * nx, np.int64)
     for kk in prange(nt * nx):
@@ -317,7 +325,8 @@ def seed_entries(u, fixed, xg, yg, theta, goal, controls, horizon, bounds, edges
         for j in range(ny):
             if fixed[k, i, j] or math.hypot(xg[i] - goal[0], yg[j] - goal[1]) - goal[3] > speed * horizon:
                 continue
-            best = least_entry(xg[i], yg[j], theta[k], goal, controls, time, horizon, bounds, edges, footprint, radius, W, d, reach)
+            best = least_entry(xg[i], yg[j], theta[k], goal, controls, time, horizon, speed, turn, bounds, edges, footprint, radius, W, d,
+                               reach)
             if best < u[k, i, j]:
                 u[k, i, j] = best
                 counts[kk] += 1
