@@ -627,7 +627,7 @@ def free_times(fixed, xg, yg, theta, targets, between, W, d, horizon):
     shape = fixed.shape
     nt, nx, ny = shape
     out = np.full(shape, np.inf)
-    target = np.full(shape, -1, np.int8)
+    target = np.full(shape, -1, np.int16)  # up to 32767 targets
     which = np.full(shape, -1, np.int8)
     rx0, ry0, spread = rear_axle_spread(targets, d)
     for kk in prange(nt * nx):
@@ -929,6 +929,14 @@ class SemiLagrangian:
         self.rows = np.where(chosen, np.cumsum(chosen).reshape(chosen.shape) - 1, -1).astype(np.int32)
         free_times_at_feet(u0, target, which, self.rows, self.walls, self.blocked, grid.x, grid.y, grid.theta, targets, between, car.W,
                            car.d, *self.tables)
+        if not problem.goal.is_point:
+            # Next to a goal set the seeded nodes hold less than the time to its sampled poses
+            # (a denser sample, the controls held into it): there u0 is their value, so that u -
+            # u0 vanishes at them as where a sampled pose's path seeds a node (else the factored
+            # nodes beside them interpolate a jump: on a wide set, (0.05, 0.25) at 61 x 61 x 48,
+            # a mean error of 4.7% against 0.45%).
+            seeded = self.fixed & (self.u < u0)
+            u0[seeded] = self.u[seeded]
         corr = factor_corrections(u0, target, which, self.rows, self.walls, self.blocked, self.cost, grid.x, grid.y, grid.theta, targets,
                                   car.W, car.d, *self.tables)
         # a last column: each node's lower bound, the free-space time to a point goal (to a goal
