@@ -323,7 +323,7 @@ def seed_entries(u, fixed, xg, yg, theta, goal, controls, horizon, bounds, edges
         if abs((theta[k] - goal[2] + math.pi) % (2.0 * math.pi) - math.pi) - goal[4] > turn * horizon:
             continue
         for j in range(ny):
-            if fixed[k, i, j] or math.hypot(xg[i] - goal[0], yg[j] - goal[1]) - goal[3] > speed * horizon:
+            if fixed[k, i, j]:
                 continue
             best = least_entry(xg[i], yg[j], theta[k], goal, controls, time, horizon, speed, turn, bounds, edges, footprint, radius, W, d,
                                reach)
@@ -364,15 +364,15 @@ def initial_values(problem, grid, mask: np.ndarray, u: np.ndarray, fixed: np.nda
             # may improve on: the time to the centre alone left the parking slot's start 4.5%
             # high, the sampled poses 0.3%.
             near = min(float(horizon), SET_HORIZON)
-            for targets, within in ((goal.samples(n_ring=SET_RING, shrink=SET_SHRINK), float(horizon)),
-                                    (goal.samples(n_ring=SET_NEAR_RING, shrink=SET_SHRINK, n_heading=SET_NEAR_HEADINGS), near)):
-                targets = np.ascontiguousarray(targets)
+            for dense in (False, True):
+                targets = np.ascontiguousarray(goal.samples(n_ring=SET_NEAR_RING, shrink=SET_SHRINK, n_heading=SET_NEAR_HEADINGS) if dense
+                                               else goal.samples(n_ring=SET_RING, shrink=SET_SHRINK))
                 # (Dubins times are not symmetric: no bounds between its targets)
                 between = np.full((len(targets), len(targets)), np.inf) if dubins else target_distances(targets, car.W, car.d)
                 # none fixed yet (-1): the denser sample and the entries may lower them still; the
                 # denser sample only where the sparse one is within SET_NEAR_SLACK of the horizon
-                skip = fixed if within > near else fixed | (u > near + SET_NEAR_SLACK)
-                seed_clear_paths(u, skip.copy(), grid.x, grid.y, grid.theta, targets, between, within, -1.0, *args)
+                skip = fixed | (u > near + SET_NEAR_SLACK) if dense else fixed.copy()
+                seed_clear_paths(u, skip, grid.x, grid.y, grid.theta, targets, between, near if dense else float(horizon), -1.0, *args)
             seed_entries(u, fixed, grid.x, grid.y, grid.theta, goal.row, np.ascontiguousarray(car.control_set, dtype=float), near,
                          *problem.geometry.motion_args)
             fixed |= u <= SET_HORIZON

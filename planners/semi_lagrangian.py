@@ -934,7 +934,7 @@ class SemiLagrangian:
             # (a denser sample, the controls held into it): there u0 is their value, so that u -
             # u0 vanishes at them as where a sampled pose's path seeds a node (else the factored
             # nodes beside them interpolate a jump: on a wide set, (0.05, 0.25) at 61 x 61 x 48,
-            # a mean error of 4.7% against 0.45%).
+            # a mean error of 4.3% against 0.41%).
             seeded = self.fixed & (self.u < u0)
             u0[seeded] = self.u[seeded]
         corr = factor_corrections(u0, target, which, self.rows, self.walls, self.blocked, self.cost, grid.x, grid.y, grid.theta, targets,

@@ -1058,6 +1058,11 @@ def test_values_next_to_a_goal_set_are_below_two_independent_bounds(car):
     initial_values(problem, grid, mask, u, fixed, 0.5)
     k, i, j = np.nonzero(fixed & (u > 0) & (u < 1e3))
     assert len(k) > 80
+    # the horizon bounds the times tried, nothing else: the values within a shorter one agree
+    short = np.where(mask, 1e6, np.inf).transpose(2, 0, 1).copy()
+    initial_values(problem, grid, mask, short, ~mask.transpose(2, 0, 1).copy(), 0.1)
+    np.testing.assert_array_equal(np.where(short <= 0.1, short, np.inf), np.where(u <= 0.1, u, np.inf))
+    assert (short <= 0.1).sum() > 20
     a = np.linspace(0, 2 * np.pi, 64, endpoint=False)
     A, R, H = np.meshgrid(a, goal.position_tol * np.linspace(0, 1, 5), goal.theta + goal.heading_tol * np.linspace(-1, 1, 21), indexing="ij")
     dense = np.stack([goal.x + R * np.cos(A), goal.y + R * np.sin(A), H], -1).reshape(-1, 3)
