@@ -58,6 +58,26 @@ def interpolate_point(u, x0, y0, dx, dy, dt, px, py, pt):
     return v
 
 
+@njit(cache=True)
+def least_corner(u, x0, y0, dx, dy, dt, px, py, pt):
+    """The least reached value among the eight corners of the cell of ``(px, py, pt)`` (``BIG``
+    where none is reached or the point lies outside the grid)."""
+    nt, nx, ny = u.shape
+    fx = (px - x0) / dx
+    fy = (py - y0) / dy
+    if not (fx >= 0.0 and fx <= nx - 1 and fy >= 0.0 and fy <= ny - 1 and np.isfinite(pt)):
+        return BIG
+    a0 = min(int(math.floor(fx)), nx - 2)
+    b0 = min(int(math.floor(fy)), ny - 2)
+    t0 = int(math.floor((pt % TWO_PI) / dt)) % nt
+    least = BIG
+    for q in range(8):
+        val = u[(t0 + 1) % nt if q & 4 else t0, a0 + (q & 1), b0 + ((q >> 1) & 1)]
+        if val < least:
+            least = val
+    return least if least < REACHABLE else BIG
+
+
 @njit(parallel=True, cache=True)
 def interpolate(u, x0, y0, dx, dy, dt, px, py, pt):
     """:func:`interpolate_point` at many points."""

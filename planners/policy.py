@@ -30,12 +30,18 @@ from numba import njit, prange
 
 from .geometry import CONTACT, clearance, contact_from, flow_pose, obstacle_clearance, wall_clearance
 from .goal import in_goal_set
-from .interpolation import REACHABLE, interpolate_point
+from .interpolation import REACHABLE, interpolate_point, least_corner
 from .reeds_shepp import (DUBINS_WORDS, RS_WORDS, dubins_path, free_time, free_time_bound, reeds_shepp_best, reeds_shepp_ties,
                           relative_pose, segment_control)
 from .seeding import free_path_time, least_entry, may_enter, reach_limits, shortest_clear
 from .value_function import LOOKAHEAD_STEPS  # the same horizons as ValueFunction.lookahead_values
 
+# The hand-over's search runs where the value is at most this times the hand-over time: a value
+# above it says no manoeuvre within the hand-over is clear, unless the value is that much too high.
+HANDOVER_SLACK = 1.2
+# ... and checks only the manoeuvres at least this times the value (one quicker than the value,
+# unless it is that much too high, is blocked).
+HANDOVER_FLOOR = 0.8
 N_CHECKED = 5  # near the goal: the best candidates whose onward manoeuvre is checked
 SPEEDS = (1.0, 0.75, 0.5, 0.25)  # reduced speeds of the bang-bang candidates near the goal
 TURNS = (-0.75, -0.5, -0.25, 0.25, 0.5, 0.75)  # intermediate turning rates at full speed near the goal
@@ -156,9 +162,12 @@ def _step_clear(x, y, theta, v, w, dt, wall_clear, obstacle_clear, rear_reach, b
 
 
 @njit(cache=True)
-def _handover_target(x, y, theta, goal, targets, offsets, between, handover, dubins, bounds, edges, footprint, radius, W, d, reach):
+def handover_target(x, y, theta, goal, targets, offsets, between, handover, floor, dubins, bounds, edges, footprint, radius, W, d,
+                    reach):
     """The index of the quickest target within ``handover`` whose free-space manoeuvre is
-    collision-free and its time, or ``(-1, inf)``.
+    collision-free, its time, and whether the manoeuvre found clear is the search's winner (the
+    one :func:`_path_controls` follows; else one that ties with it), or ``(-1, inf, False)``.
+    Targets quicker than ``floor`` (see :func:`handover_floor`; 0 for none) are not checked.
 
     Best first, lazily: each target starts at a lower bound on its time, the larger of
     :func:`free_time_bound` and ``t(s, centre) - offsets[k]`` (the triangle inequality,
@@ -172,10 +181,10 @@ def _handover_target(x, y, theta, goal, targets, offsets, between, handover, dub
     m = targets.shape[0]
     c, s = math.cos(theta), math.sin(theta)
     if free_time_bound(x, y, c, s, theta, goal[0], goal[1], goal[2], W, d) - offsets.max() > handover:
-        return -1, np.inf
+        return -1, np.inf, False
     t_centre = free_time(x, y, theta, goal[0], goal[1], goal[2], dubins, W, d)
     if t_centre - offsets.max() > handover:
-        return -1, np.inf
+        return -1, np.inf, False
     key = np.empty(m)
     exact = np.zeros(m, dtype=np.bool_)
     alive = np.ones(m, dtype=np.bool_)
@@ -193,7 +202,7 @@ def _handover_target(x, y, theta, goal, targets, offsets, between, handover, dub
             if alive[k] and key[k] < low:
                 best, low = k, key[k]
         if best < 0:
-            return -1, np.inf
+            return -1, np.inf, False
         if not exact[best]:
             if dubins:
                 t = free_time(x, y, theta, targets[best, 0], targets[best, 1], targets[best, 2], dubins, W, d)
@@ -205,7 +214,7 @@ def _handover_target(x, y, theta, goal, targets, offsets, between, handover, dub
                 t = L / W
             key[best] = t
             exact[best] = True
-            alive[best] = t <= handover
+            alive[best] = floor <= t <= handover  # below the floor: blocked, as the value says
             for k in range(m):
                 if alive[k] and not exact[k]:
                     key[k] = max(key[k], t - between[best, k] - 1e-9)  # the slack: the formulas' rounding
@@ -214,13 +223,33 @@ def _handover_target(x, y, theta, goal, targets, offsets, between, handover, dub
         if dubins:
             _, ok = free_path_time(x, y, theta, targets[best, 0], targets[best, 1], targets[best, 2], dubins, handover + 1e-9,
                                    bounds, edges, footprint, radius, W, d, reach)
+            if ok:
+                return best, key[best], True  # (a Dubins path has no ties)
         else:
             f = found[best]
-            ok = shortest_clear(x, y, theta, f[0], f[1], f[2], f[3], winners[best], int(f[4]), f[5], f[6], f[7], f[8], f[9], ties[best],
-                                bounds, edges, footprint, radius, W, d, reach)
-        if ok:
-            return best, key[best]
+            clear = shortest_clear(x, y, theta, f[0], f[1], f[2], f[3], winners[best], int(f[4]), f[5], f[6], f[7], f[8], f[9], ties[best],
+                                   bounds, edges, footprint, radius, W, d, reach)
+            if clear >= 0:
+                return best, key[best], clear == winners[best]
         alive[best] = False
+
+
+@njit(cache=True)
+def handover_floor(u, grid, x, y, theta, handover):
+    """Where the value function says the hand-over's search may find a clear manoeuvre, the least
+    time one must take to be checked; -1 where the search need not run.
+
+    A clear manoeuvre bounds the value by its time, so the search runs only where the least
+    reached corner of the pose's cell (next to walls a corner may be unreached; none reached says
+    nothing) is at most ``HANDOVER_SLACK`` times ``handover``, and checks only manoeuvres of at
+    least ``HANDOVER_FLOOR`` times that value: in a parking slot most poses near the goal have
+    every manoeuvre blocked, and the search would check them all in vain. Unless the value is
+    that much too high the search finds what it finds without these bounds (a test checks that
+    on the maps' expert episodes)."""
+    least = least_corner(u, grid[0], grid[1], grid[2], grid[3], grid[4], x, y, theta)
+    if not least < REACHABLE:
+        return 0.0
+    return HANDOVER_FLOOR * least if least <= HANDOVER_SLACK * handover else -1.0
 
 
 @njit(cache=True, inline="always")
@@ -263,9 +292,10 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
     obstacle_clear = obstacle_clearance(x, y, cs, sn, edges, footprint, radius)
     clear0 = min(wall_clear, obstacle_clear)  # the pose's clearance (its sign and value where positive)
     rear_reach = _rear_reach(footprint, d)
-    if handover > 0.0:
-        k, t_k = _handover_target(x, y, theta, goal, targets, offsets, between, handover, dubins, bounds, edges, footprint, radius, W,
-                                  d, reach)
+    floor = handover_floor(u, grid, x, y, theta, handover) if handover > 0.0 else -1.0
+    if floor >= 0.0:
+        k, t_k, followed = handover_target(x, y, theta, goal, targets, offsets, between, handover, floor, dubins, bounds, edges, footprint,
+                                           radius, W, d, reach)
         if k >= 0:
             gx, gy, gt = targets[k, 0], targets[k, 1], targets[k, 2]
             av, aw, fv, fw, first_duration = _path_controls(x, y, theta, gx, gy, gt, dubins, W, d, dt)
@@ -273,7 +303,10 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
             if first_duration >= dt and not _may_end_in_goal(x, y, theta, goal, dt, math.hypot(vmax, d * W * wmax), W * wmax):
                 # The manoeuvre's first segment lasts the whole step and no step ends in the goal
                 # set: no step leaves less than t_k - dt (each is a path of duration dt), and
-                # this one does; it is taken where it and the manoeuvre after it are clear.
+                # this one does; it is taken where it and the manoeuvre after it are clear. Where
+                # the manoeuvre checked clear is the one followed, both are parts of it.
+                if followed:
+                    return fv, fw
                 if _step_clear(x, y, theta, fv, fw, dt, wall_clear, obstacle_clear, rear_reach, bounds, edges, footprint, radius,
                                W, d, reach):
                     ex1, ey1, et1 = flow_pose(x, y, theta, fv, fw, dt, W, d)

@@ -109,20 +109,21 @@ def _word_clear(x, y, theta, word, s0, s1, s2, s3, s4, bounds, edges, footprint,
 @njit(cache=True)
 def shortest_clear(x, y, theta, px, py, phi, L, winner, word, s0, s1, s2, s3, s4, ties, bounds, edges, footprint, radius, W, d,
                    reach):
-    """Whether a shortest Reeds-Shepp path from the pose is collision-free, given the search's
+    """Which shortest Reeds-Shepp path from the pose is collision-free, given the search's
     answer for the relative pose ``(px, py, phi)`` (:func:`planners.reeds_shepp.reeds_shepp_ties`:
-    length ``L``, winning candidate, its word and segments, the tie bits): the winner's path,
-    then each other candidate as short (a mirror image, say, may be clear where it is not)."""
+    length ``L``, winning candidate, its word and segments, the tie bits): the winner's path
+    (``winner`` returned), else each other candidate as short (a mirror image, say, may be clear
+    where it is not; the first clear one's index returned); -1 where none is."""
     if _word_clear(x, y, theta, word, s0, s1, s2, s3, s4, bounds, edges, footprint, radius, W, d, reach):
-        return True
+        return winner
     for index in range(N_CANDIDATES):
         if index == winner or not (ties >> index) & 1:
             continue
         ok, Lc, wc, c0, c1, c2, c3, c4 = reeds_shepp_candidate(px, py, phi, index, L + 2 * TIE)
         if ok and Lc <= L + TIE and not (wc == word and c0 == s0 and c1 == s1 and c2 == s2 and c3 == s3):
             if _word_clear(x, y, theta, wc, c0, c1, c2, c3, c4, bounds, edges, footprint, radius, W, d, reach):
-                return True
-    return False
+                return index
+    return -1
 
 
 @njit(cache=True)
@@ -144,7 +145,7 @@ def free_path_time(x, y, theta, gx, gy, gtheta, dubins, horizon, bounds, edges, 
         if not time <= horizon:
             return time, False
         return time, shortest_clear(x, y, theta, px, py, phi, L, winner, word, s0, s1, s2, s3, s4, ties, bounds, edges, footprint,
-                                    radius, W, d, reach)
+                                    radius, W, d, reach) >= 0
     time = L / W
     if not time <= horizon:
         return time, False

@@ -201,3 +201,30 @@ def test_dagger_policy_is_sb3_loadable(tmp_path):
     loaded = ActorCriticPolicy.load(tmp_path / "dagger.zip")
     obs = np.stack([gym.make("HJCarFree-v0", **EASY).reset(seed=s)[0] for s in range(4)])
     np.testing.assert_allclose(loaded.predict(obs, deterministic=True)[0], policy.predict(obs, deterministic=True)[0], atol=1e-6)
+
+
+def test_the_hand_over_searches_only_where_the_value_allows_a_clear_manoeuvre_and_finds_the_same():
+    """The value function's bounds on the hand-over's search (``handover_floor``) leave out only
+    manoeuvres it shows blocked: along the expert's own episodes in the parking slot, the search
+    within them finds the target the plain search finds at every pose, and some poses are
+    spared it."""
+    from planners.policy import handover_floor, handover_target
+
+    env = gym.make("HJCarParallelParking-v0", grid_shape=(81, 81, 48))
+    expert = HJExpert(env)
+    (u, grid, _, _, _, _, _, goal, targets, offsets, between, handover, _, dubins, *rule) = expert.policy_args(0)
+    spared = found = 0
+    for seed in range(4):
+        obs, _ = env.reset(seed=seed)
+        done = False
+        while not done:
+            s = env.unwrapped.state.copy()
+            plain, _, _ = handover_target(*s, goal, targets, offsets, between, handover, 0.0, dubins, *rule)
+            floor = handover_floor(u, grid, *s, handover)
+            bounded = handover_target(*s, goal, targets, offsets, between, handover, floor, dubins, *rule)[0] if floor >= 0 else -1
+            assert bounded == plain, (s, floor)
+            spared += floor < 0
+            found += plain >= 0
+            obs, _, terminated, truncated, _ = env.step(expert.predict(obs)[0])
+            done = terminated or truncated
+    assert spared > 0 and found > 0
