@@ -9,7 +9,9 @@ Two regimes, as :class:`agents.expert.HJExpert` documents them:
   the corners and edges of the control set (bang-bang), the manoeuvre's first segment scaled to
   end with the step, its average control over the step (where a switch falls inside it), and
   within two steps of the goal set also intermediate turning rates and the bang-bang controls at
-  reduced speed (to end inside it).
+  reduced speed (to end inside it). The search for that manoeuvre runs only where the value
+  function allows a clear one within the hand-over, and checks none much quicker than the value
+  (:func:`handover_floor`): a clear manoeuvre bounds the value by its time.
 * **Elsewhere**: the lookahead minimiser on the value function, ``min_h [h c + u(flow(s, c,
   h))]`` over ``h = tau, 2 tau, 3 tau`` while each foot is clear, for each control ``c`` whose
   step is collision-free, with hysteresis against reversing on near-ties, and never a step that
