@@ -17,25 +17,32 @@ REACHABLE = 1e9  # values at or above this are unreachable
 TWO_PI = 2.0 * math.pi
 
 
+@njit(cache=True, inline="always")
+def _cell(shape, x0, y0, dx, dy, dt, px, py, pt):
+    """The cell of the point: whether it lies inside the grid, its lower corner's indices ``a0,
+    b0, t0`` and the point's fractions ``ax, ay, at`` of a cell (periodic in theta)."""
+    nt, nx, ny = shape
+    fx = (px - x0) / dx
+    fy = (py - y0) / dy
+    if not (fx >= 0.0 and fx <= nx - 1 and fy >= 0.0 and fy <= ny - 1 and np.isfinite(pt)):
+        return False, 0, 0, 0, 0.0, 0.0, 0.0
+    a0 = min(int(math.floor(fx)), nx - 2)
+    b0 = min(int(math.floor(fy)), ny - 2)
+    ft = (pt % TWO_PI) / dt
+    t0 = int(math.floor(ft))
+    return True, a0, b0, t0 % nt, fx - a0, fy - b0, ft - t0
+
+
 @njit(cache=True)
 def interpolate_point(u, x0, y0, dx, dy, dt, px, py, pt):
     """Trilinear interpolation of ``u[(theta, x, y)]`` at one point, periodic in theta.
 
     ``BIG`` outside the grid or where a corner with positive weight is unreachable.
     """
-    nt, nx, ny = u.shape
-    fx = (px - x0) / dx
-    fy = (py - y0) / dy
-    if not (fx >= 0.0 and fx <= nx - 1 and fy >= 0.0 and fy <= ny - 1 and np.isfinite(pt)):
+    nt = u.shape[0]
+    inside, a0, b0, t0, ax, ay, at = _cell(u.shape, x0, y0, dx, dy, dt, px, py, pt)
+    if not inside:
         return BIG
-    a0 = min(int(math.floor(fx)), nx - 2)
-    b0 = min(int(math.floor(fy)), ny - 2)
-    ax = fx - a0
-    ay = fy - b0
-    ft = (pt % TWO_PI) / dt
-    t0 = int(math.floor(ft))
-    at = ft - t0
-    t0 = t0 % nt
     t1 = (t0 + 1) % nt
     v = 0.0
     for e in range(2):
@@ -62,14 +69,10 @@ def interpolate_point(u, x0, y0, dx, dy, dt, px, py, pt):
 def least_corner(u, x0, y0, dx, dy, dt, px, py, pt):
     """The least reached value among the eight corners of the cell of ``(px, py, pt)`` (``BIG``
     where none is reached or the point lies outside the grid)."""
-    nt, nx, ny = u.shape
-    fx = (px - x0) / dx
-    fy = (py - y0) / dy
-    if not (fx >= 0.0 and fx <= nx - 1 and fy >= 0.0 and fy <= ny - 1 and np.isfinite(pt)):
+    nt = u.shape[0]
+    inside, a0, b0, t0, _, _, _ = _cell(u.shape, x0, y0, dx, dy, dt, px, py, pt)
+    if not inside:
         return BIG
-    a0 = min(int(math.floor(fx)), nx - 2)
-    b0 = min(int(math.floor(fy)), ny - 2)
-    t0 = int(math.floor((pt % TWO_PI) / dt)) % nt
     least = BIG
     for q in range(8):
         val = u[(t0 + 1) % nt if q & 4 else t0, a0 + (q & 1), b0 + ((q >> 1) & 1)]
@@ -93,25 +96,18 @@ def interpolate_reached(u, x0, y0, dx, dy, dt, px, py, pt):
     """Trilinear interpolation over the reached corners alone, renormalised (``BIG`` where none
     is reached or outside the grid): for admissible poses within a cell of a wall, whose cell
     has corners the front never reached."""
-    nt, nx, ny = u.shape
+    nt = u.shape[0]
     n = px.shape[0]
     out = np.empty(n)
     for m in prange(n):
-        fx = (px[m] - x0) / dx
-        fy = (py[m] - y0) / dy
         out[m] = BIG
-        if not (fx >= 0.0 and fx <= nx - 1 and fy >= 0.0 and fy <= ny - 1 and np.isfinite(pt[m])):
+        inside, a0, b0, t0, ax, ay, at = _cell(u.shape, x0, y0, dx, dy, dt, px[m], py[m], pt[m])
+        if not inside:
             continue
-        a0 = min(int(math.floor(fx)), nx - 2)
-        b0 = min(int(math.floor(fy)), ny - 2)
-        ft = (pt[m] % TWO_PI) / dt
-        t0 = int(math.floor(ft))
-        at = ft - t0
-        t0 = t0 % nt
         total = 0.0
         weight = 0.0
         for q in range(8):
-            w = ((fx - a0) if q & 1 else 1.0 - (fx - a0)) * ((fy - b0) if q & 2 else 1.0 - (fy - b0)) * (at if q & 4 else 1.0 - at)
+            w = (ax if q & 1 else 1.0 - ax) * (ay if q & 2 else 1.0 - ay) * (at if q & 4 else 1.0 - at)
             val = u[(t0 + 1) % nt if q & 4 else t0, a0 + (q & 1), b0 + ((q >> 1) & 1)]
             if w > 0.0 and val < REACHABLE:
                 total += w * val
