@@ -321,26 +321,45 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
             cw = np.empty(n + 2)
             cv[:n], cw[:n] = candidates[:n, 0], candidates[:n, 1]
             cv[n], cw[n], cv[n + 1], cw[n + 1] = av, aw, fv, fw
+            # The first clear step (in the candidates' order) that ends in the goal set; else the
+            # N_CHECKED clear steps that leave the least exact time to the target (ties in the
+            # candidates' order), the first with a clear manoeuvre after it. Best first: each
+            # starts at a lower bound on its time, worked out exactly, and its step checked, only
+            # when that is the least left (most candidates never are).
             left = np.full(n + 2, np.inf)
+            exact = np.zeros(n + 2, np.bool_)
             ex = np.empty(n + 2)
             ey = np.empty(n + 2)
             et = np.empty(n + 2)
             for q in range(n + 2):
-                if not _step_clear(x, y, theta, cv[q], cw[q], dt, wall_clear, obstacle_clear, rear_reach, bounds, edges, footprint,
-                                   radius, W, d, reach):
-                    continue
                 ex[q], ey[q], et[q] = flow_pose(x, y, theta, cv[q], cw[q], dt, W, d)
                 if in_goal_set(ex[q], ey[q], et[q], goal):
-                    return cv[q], cw[q]
-                left[q] = free_time(ex[q], ey[q], et[q], gx, gy, gt, dubins, W, d)
-            order = np.argsort(left)
-            for r in range(min(N_CHECKED, n + 2)):
-                q = order[r]
-                if not left[q] < np.inf:
+                    if _step_clear(x, y, theta, cv[q], cw[q], dt, wall_clear, obstacle_clear, rear_reach, bounds, edges, footprint, radius,
+                                   W, d, reach):
+                        return cv[q], cw[q]
+                    continue
+                left[q] = free_time_bound(ex[q], ey[q], math.cos(et[q]), math.sin(et[q]), et[q], gx, gy, gt, W, d) - 1e-9
+            checked = 0
+            while checked < N_CHECKED:
+                q, least = -1, np.inf
+                for p in range(n + 2):
+                    if left[p] < least:
+                        q, least = p, left[p]
+                if q < 0:
                     break
+                if not exact[q]:
+                    left[q] = free_time(ex[q], ey[q], et[q], gx, gy, gt, dubins, W, d)
+                    exact[q] = True
+                    continue
+                if not _step_clear(x, y, theta, cv[q], cw[q], dt, wall_clear, obstacle_clear, rear_reach, bounds, edges, footprint,
+                                   radius, W, d, reach):
+                    left[q] = np.inf
+                    continue
+                checked += 1
                 _, ok = free_path_time(ex[q], ey[q], et[q], gx, gy, gt, dubins, np.inf, bounds, edges, footprint, radius, W, d, reach)
                 if ok:
                     return cv[q], cw[q]
+                left[q] = np.inf
     # the lookahead minimiser among the controls whose step is collision-free
     m = controls.shape[0]
     limits = reach_limits(controls, W, d)
