@@ -13,7 +13,9 @@ to the set is collision-free have an exact value: the lower bound; the others ar
 scheme alone decides. Prints the machine and a table of ``u / exact`` and ``u / best path``
 (median / p90 / max), the least ``u / lower`` (below 1 the solver undercuts the free-space
 time, which cannot be), the starts with ``u = inf`` although a path is known, and those whose
-``u`` exceeds the version's own verified rollout (there ``u`` is provably too high).
+``u`` exceeds the version's own verified rollout (there ``u`` is provably too high); then, per
+scenario, the three blocked starts with the highest ``u / best path`` above 1.01 (this
+checkout's), with ``u``, OMPL's path and the rollout, to follow a maximum to its start.
 
 The random starts are drawn without the solver, so ``--against DIR`` (another checkout, e.g.
 ``git worktree add DIR <commit>``) evaluates that version's solve on the same starts against the
@@ -201,6 +203,13 @@ def solve_options(pairs: list[str]) -> dict:
     return options
 
 
+def worst_starts(ratio: np.ndarray, counted: np.ndarray, n: int = 3, above: float = 1.01) -> list[int]:
+    """The indices of the ``n`` highest ``ratio`` among the ``counted`` starts that exceed
+    ``above``, highest first."""
+    order = [int(q) for q in np.argsort(-np.where(counted, ratio, -np.inf), kind="stable") if counted[q] and ratio[q] > above]
+    return order[:n]
+
+
 def summary(ratios) -> str:
     if not len(ratios):
         return "-"
@@ -269,6 +278,12 @@ def main(argv=None) -> None:
         best = np.minimum(ompl, np.min(list(own.values()), axis=0))
         blocked = ~np.array([r["clear"] for r in rows])
         notes.append(f"{name}: a rollout beat OMPL's path at {int((blocked & (best < ompl)).sum())} of {int(blocked.sum())} blocked starts")
+        u = np.array(results["this"]["u"])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ratio = u / best
+        for n in worst_starts(ratio, blocked & np.isfinite(best) & np.isfinite(u)):
+            notes.append(f"  u / best path {ratio[n]:.3f} at ({', '.join(f'{v:.4f}' for v in starts[n])}): u {u[n]:.4f}, "
+                         f"OMPL {ompl[n]:.4f}, this version's rollout {own['this'][n]:.4f}")
         for version, result in results.items():
             print(row(name, version, result, rows, best, own[version]), flush=True)
     print()

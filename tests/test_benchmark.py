@@ -140,6 +140,21 @@ def test_truth_script_runs_tiny_and_checks_its_rollouts(tmp_path):
     assert bad.returncode != 0 and "--option must be NAME=VALUE" in bad.stderr
 
 
+def test_the_truth_scripts_worst_starts_are_the_highest_counted_ratios_above_its_bar():
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("bench_truth", Path(__file__).parents[1] / "benchmarks" / "bench_truth.py")
+    bench_truth = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench_truth)
+    ratio = np.array([1.02, 1.5, 1.005, np.nan, 1.2, 1.011, 1.3, np.nan])
+    counted = np.array([True, False, True, False, True, True, True, True])
+    assert bench_truth.worst_starts(ratio, counted) == [6, 4, 0]  # 1.5 is not counted, 1.005 is below the bar
+    assert bench_truth.worst_starts(ratio, counted, n=10) == [6, 4, 0, 5]
+    assert bench_truth.worst_starts(ratio, counted, above=1.25) == [6]
+    assert bench_truth.worst_starts(ratio, np.zeros(8, bool)) == []
+
+
 def test_refinement_script_runs_tiny_and_sets_each_grid_against_the_finest(tmp_path):
     """bench_refinement on the post and bar at two small grids: a row per grid, the finest one's
     ratios exactly 1, the coarser one's finite; OMPL's answers cached per start; one grid is a
