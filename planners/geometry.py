@@ -322,6 +322,41 @@ def wall_clearance(x, y, c, s, bounds, footprint):
     return best
 
 
+def inward_offsets(footprint: np.ndarray) -> np.ndarray:
+    """Per vertex, the displacement that moves the footprint's edges inward by 1: the footprint
+    shrunk by ``delta`` is ``footprint + delta * inward_offsets(footprint)`` (each vertex where
+    its two edges, moved in by ``delta``, meet; exact for small ``delta``)."""
+    fp = np.asarray(footprint, dtype=np.float64)
+    area = 0.5 * np.sum(fp[:, 0] * np.roll(fp[:, 1], -1) - np.roll(fp[:, 0], -1) * fp[:, 1])
+    edge = np.roll(fp, -1, axis=0) - fp  # edge q runs from vertex q to vertex q + 1
+    edge /= np.hypot(edge[:, 0], edge[:, 1])[:, None]
+    normal = np.sign(area) * np.stack([-edge[:, 1], edge[:, 0]], axis=1)  # to the inside
+    before, after = np.roll(normal, 1, axis=0), normal
+    return np.ascontiguousarray((before + after) / (1.0 + np.sum(before * after, axis=1))[:, None])
+
+
+@njit(cache=True)
+def penetration(x, y, theta, bounds, edges, footprint, offsets, radius, limit, margin):
+    """The least ``delta`` (to within ``margin / 4``) by which the footprint at ``(x, y, theta)``
+    must shrink (:func:`inward_offsets`) to keep ``margin`` clear of walls and obstacles: 0 where
+    it already does, ``-1`` where even ``limit`` does not."""
+    c, s = math.cos(theta), math.sin(theta)
+    if min(wall_clearance(x, y, c, s, bounds, footprint), obstacle_clearance(x, y, c, s, edges, footprint, radius)) > margin:
+        return 0.0
+    lo, hi = 0.0, limit
+    fp = footprint + hi * offsets
+    if min(wall_clearance(x, y, c, s, bounds, fp), obstacle_clearance(x, y, c, s, edges, fp, radius)) <= margin:
+        return -1.0
+    while hi - lo > 0.25 * margin:
+        mid = 0.5 * (lo + hi)
+        fp = footprint + mid * offsets
+        if min(wall_clearance(x, y, c, s, bounds, fp), obstacle_clearance(x, y, c, s, edges, fp, radius)) > margin:
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
 @njit(cache=True)
 def contact_from(x, y, theta, v, w, duration, wall_clear, clear, bounds, edges, footprint, radius, W, d, reach):
     """:func:`first_contact` given the pose's clearance from the walls (:func:`wall_clearance`)

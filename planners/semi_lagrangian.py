@@ -18,8 +18,8 @@ short steps do, and factored they lose nothing to interpolation.
 Next to walls and obstacles a step is taken only if its motion is clear, checked exactly
 (:func:`wall_steps`) wherever a cell it passes has an inadmissible corner, and the inadmissible
 nodes that share a cell with an admissible one are *ghosts*: they carry values too, updated
-like any node but only by steps that leave the obstacle within ``GHOST_DEPTH`` cells' travel
-and are clear from then on. A path that grazes an obstacle passes within a cell of it, where
+like any node but only by steps along which the footprint, shrunk just enough to clear the
+obstacle at the ghost, stays clear. A path that grazes an obstacle passes within a cell of it, where
 every foot's cell has an inadmissible corner; without ghosts only steps whose cells are wholly
 admissible count, which keeps paths a cell away from every obstacle, and for a car a cell
 sideways costs far more than a cell (at the post beside the goal in ``benchmarks/bench_truth.py``,
@@ -39,9 +39,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import shapely
 from numba import njit, prange
 
-from .geometry import CONTACT, contact_from, flow_pose, obstacle_clearance, wall_clearance
+from .geometry import CONTACT, contact_from, flow_pose, inward_offsets, obstacle_clearance, penetration, wall_clearance
 from .grid import Grid
 from .interpolation import BIG, REACHABLE
 from .reeds_shepp import (N_CANDIDATES, TRIANGLE_SLACK, free_time_bound, least_open, rear_axle_spread, reeds_shepp_least,
@@ -49,12 +50,18 @@ from .reeds_shepp import (N_CANDIDATES, TRIANGLE_SLACK, free_time_bound, least_o
 from .seeding import SET_RING, SET_SHRINK
 
 MIN_ADMISSIBLE_WEIGHT = 0.5  # feet next to walls, see _interpolate_admissible
-# A ghost's step counts if it leaves the obstacle within this many cells' travel of the driving
-# controls (a ghost lies within a cell of an admissible node in each direction) and is clear
-# from then on: deeper, it would cross the obstacle rather than leave it. (The same depth in
-# heading cells for turning in place, a longer step: the narrow spot's worst start 1.084 ->
-# 1.12 of the best path known.)
-GHOST_DEPTH = 1.5
+# A ghost's footprint, shrunk to clear the obstacle it overlaps, keeps this much clearance (see
+# wall_steps): more than CONTACT, so that it can drive along the edge.
+GHOST_MARGIN = 1e-5
+# A ghost whose footprint must shrink by more than this many cell diagonals to clear the
+# obstacle stays an obstacle node: so small a car is another car. Shrunk by up to a whole
+# diagonal (the most a ghost overlaps, but for the turn) it enters the pocket's 0.1 slot at
+# headings the car cannot, its values there lure the expert, which then backs out again
+# (achieved / optimal on 50 pocket starts: mean 1.238 at one diagonal; 1.008 at half a
+# diagonal, as before ghosts shrank); and at half a diagonal the narrow spot's values meet the
+# truth bench's targets (max u / best path 1.026), which with no limit short of half the car's
+# width they do not (1.050).
+GHOST_SHRINK = 0.5
 # Steps (fractions of tau) tried at factored nodes: an optimal path that reverses or switches
 # within tau of a node follows no single control for a whole step, and a full step alone then
 # overestimates by up to tau; with u0 factored out the short steps lose nothing to interpolation.
@@ -464,8 +471,8 @@ def wall_nodes(inadmissible, ghost, boxes, cells, n_cells):
 
 
 @njit(parallel=True, cache=True)
-def wall_steps(nodes, inadmissible, boxes, xg, yg, theta, controls, durations, parts, po, pj, pk, pwx, pwy, pwt, depth,
-               bounds, edges, footprint, radius, W, d, reach):
+def wall_steps(nodes, inadmissible, boxes, xg, yg, theta, controls, durations, parts, po, pj, pk, pwx, pwy, pwt, shrink_limit,
+               offsets, bounds, edges, footprint, radius, W, d, reach):
     """``blocked[q, c]``: the scheme may not take step ``c`` (``controls[c]`` for
     ``durations[c]``) from node ``nodes[q]``; the last column: the node is a ghost.
 
@@ -473,8 +480,9 @@ def wall_steps(nodes, inadmissible, boxes, xg, yg, theta, controls, durations, p
     after each ``1 / parts[c]`` of it, see :func:`_first_touch`: a long step can jump an
     obstacle whose far side is admissible) is blocked if its motion collides (checked exactly, as the
     environment does, :func:`planners.geometry.first_contact`); steps whose cells are wholly
-    admissible are not checked. From a ghost (inadmissible), a step is blocked unless it ends
-    admissible and is clear from ``depth`` into it to its end.
+    admissible are not checked. From a ghost (inadmissible), a step is blocked unless the
+    footprint shrunk by the least amount that clears it at the ghost (at most ``shrink_limit``,
+    along ``offsets``: :func:`planners.geometry.inward_offsets`) stays clear all along it.
 
     Column ``c`` drives control ``c % n`` of the ``n = po.shape[2]`` controls, whose longest
     step ``po, ...`` divides into equal parts: each step of a control from a node is the start
@@ -510,35 +518,36 @@ def wall_steps(nodes, inadmissible, boxes, xg, yg, theta, controls, durations, p
                 for c in range(b, nc, n_controls):
                     blocked[q, c] = touch <= parts[c] and contact <= durations[c]
             continue
-        # A ghost's step counts where the motion is clear from ``depth`` into it to its end: one
-        # run per control from there along its longest step gives every step's answer.
+        # A ghost's step counts where the footprint, shrunk by just enough to clear the
+        # obstacle at the ghost, stays clear all along it: the ghost's value is that of a car a
+        # little smaller, which can drive along the edge it overlaps (a ghost beside an edge
+        # parallel to its heading would otherwise have to turn away first, and its too high
+        # value would lift the feet between it and the admissible nodes beside it).
+        shrink = penetration(x, y, th, bounds, edges, footprint, offsets, radius, shrink_limit, GHOST_MARGIN)
+        if shrink < 0.0:
+            blocked[q, :nc] = True
+            continue
+        small = footprint + (shrink + GHOST_MARGIN) * offsets
+        cs, sn = math.cos(th), math.sin(th)
+        wall_clear = wall_clearance(x, y, cs, sn, bounds, small)
+        clear = obstacle_clearance(x, y, cs, sn, edges, small, radius)
         for b in range(n_controls):
-            v, w = controls[b, 0], controls[b, 1]
             longest = 0.0
             for c in range(b, nc, n_controls):
                 longest = max(longest, durations[c])
-            contact = np.inf  # the first contact after depth, from then on
-            if longest > depth:
-                px, py, pt = flow_pose(x, y, th, v, w, depth, W, d)
-                pc, ps = math.cos(pt), math.sin(pt)
-                p_walls = wall_clearance(px, py, pc, ps, bounds, footprint)
-                p_clear = obstacle_clearance(px, py, pc, ps, edges, footprint, radius) if p_walls > CONTACT else -1.0
-                if min(p_walls, p_clear) <= CONTACT:
-                    contact = 0.0
-                else:
-                    contact = contact_from(px, py, pt, v, w, longest - depth, p_walls, p_clear, bounds, edges, footprint, radius, W, d,
-                                           reach)
+            contact = contact_from(x, y, th, controls[b, 0], controls[b, 1], longest, wall_clear, clear, bounds, edges, small,
+                                   radius, W, d, reach)
             for c in range(b, nc, n_controls):
-                t = durations[c]
-                if t > depth:
-                    blocked[q, c] = contact <= t - depth  # the end too: in contact, it is met on the way
-                    continue
-                ex, ey, et = flow_pose(x, y, th, v, w, t, W, d)
-                ce, se = math.cos(et), math.sin(et)
-                end_walls = wall_clearance(ex, ey, ce, se, bounds, footprint)
-                end_clear = obstacle_clearance(ex, ey, ce, se, edges, footprint, radius) if end_walls > CONTACT else -1.0
-                blocked[q, c] = min(end_walls, end_clear) <= CONTACT  # it ends in contact (clearance's rule)
+                blocked[q, c] = contact <= durations[c]
     return blocked
+
+
+def ghost_shrink_limit(grid: Grid, car) -> float:
+    """How far a ghost's footprint may shrink to clear the obstacle it overlaps (see
+    :func:`wall_steps`): ``GHOST_SHRINK`` cell diagonals, and at most half the centre's distance
+    to the footprint's edges, so that it keeps its shape."""
+    dx, dy, _ = grid.spacing
+    return min(GHOST_SHRINK * math.hypot(dx, dy), 0.5 * car.polygon.exterior.distance(shapely.Point(0.0, 0.0)))
 
 
 def dilate(mask: np.ndarray, reach) -> np.ndarray:
@@ -896,7 +905,8 @@ class SemiLagrangian:
         # control gives them all
         self.blocked = wall_steps(np.argwhere(checked).astype(np.int64), inadmissible, boxes, grid.x, grid.y, grid.theta,
                                   np.tile(car.control_set, (len(factors), 1)), self.durations, self.parts, *self.path,
-                                  GHOST_DEPTH * self.tau / tau_cells, *problem.geometry.motion_args)
+                                  ghost_shrink_limit(grid, car), inward_offsets(car.vertices),
+                                  *problem.geometry.motion_args)
         # a ghost none of whose steps counts stays an obstacle node; the others start unreached
         # and take only times (see the kernel)
         live = np.zeros(self.ghost.shape, bool)

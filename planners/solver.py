@@ -34,7 +34,7 @@ from .workspace import Workspace
 
 SCHEMES = ("semi_lagrangian", "paper")
 # Raised whenever a solve with the same arguments gives different numbers (cached files are keyed by it).
-SOLVER_VERSION = 14
+SOLVER_VERSION = 15
 # The "large number" admissible nodes start from, and the value above which a node counts as
 # unreachable: stencils that mix in the large number stay far above any true time.
 LARGE = 1e6

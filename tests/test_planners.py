@@ -807,12 +807,38 @@ def test_free_space_path_checks_in_the_parking_slot_agree_with_shapely():
     assert clear >= 15 and blocked >= 15, (clear, blocked)
 
 
-def _dense_min_distance(problem, state, control, t0, t1, n=200):
-    """shapely's least distance from the footprint to the obstacles over ``n`` poses of the
-    motion between times ``t0`` and ``t1``."""
+def _placed(body, poses):
+    """The body-frame polygon ``body`` placed at each pose ``(x, y, theta)``."""
+    b = np.asarray(body.exterior.coords)
+    c, s = np.cos(poses[:, 2:3]), np.sin(poses[:, 2:3])
+    return shapely.polygons(np.stack([poses[:, :1] + c * b[:, 0] - s * b[:, 1], poses[:, 1:2] + s * b[:, 0] + c * b[:, 1]], axis=-1))
+
+
+def _dense_min_distance(problem, state, control, t0, t1, n=200, body=None):
+    """shapely's least distance from the footprint (or ``body``, in the body frame) to the
+    obstacles over ``n`` poses of the motion between times ``t0`` and ``t1``."""
     ts = np.linspace(t0, t1, n)
     poses = problem.car.flow(np.broadcast_to(state, (n, 3)), np.broadcast_to(control, (n, 2)), ts)
-    return shapely.distance(problem.car.polygons_at(*poses.T), problem.workspace.obstacle_union).min()
+    return shapely.distance(_placed(body if body is not None else problem.car.polygon, poses), problem.workspace.obstacle_union).min()
+
+
+def _shrunk_to_clear(problem, state, margin, limit):
+    """The footprint shrunk (a mitred inward buffer) by the least amount, found by bisection to
+    ``margin / 8``, that keeps it ``margin`` clear of the obstacles at ``state``, and then by
+    ``1.25 margin`` more (the kernel's margin, and what the two bisections may differ by);
+    ``None`` where shrinking by ``limit`` does not clear it."""
+    body = problem.car.polygon
+
+    def clear(delta):
+        small = body.buffer(-delta, join_style="mitre")
+        return shapely.distance(_placed(small, state[None, :])[0], problem.workspace.obstacle_union) > margin
+
+    lo, hi = 0.0, limit
+    if not clear(hi):
+        return None
+    while hi - lo > margin / 8:
+        lo, hi = (lo, (lo + hi) / 2) if clear((lo + hi) / 2) else ((lo + hi) / 2, hi)
+    return body.buffer(-(hi + 1.25 * margin), join_style="mitre")
 
 
 def test_each_control_steps_two_cells_of_the_rear_axle_or_the_heading():
@@ -837,15 +863,33 @@ def test_each_control_steps_two_cells_of_the_rear_axle_or_the_heading():
                 assert axle == pytest.approx(0.0, abs=1e-12) and turn == pytest.approx(2 * dt, rel=1e-9)
 
 
+@pytest.mark.parametrize("footprint", [Car().vertices, [(0.0, -0.05), (0.08, -0.02), (0.06, 0.04), (-0.05, 0.05), (-0.07, -0.03)]])
+def test_the_shrunk_footprint_is_shapelys_mitred_inward_buffer(footprint):
+    """``inward_offsets``: the footprint shrunk by delta (each edge moved in by delta) is the
+    polygon shapely's mitred buffer by -delta gives, for a rectangle and an irregular convex
+    pentagon given clockwise."""
+    from planners.geometry import inward_offsets
+
+    fp = np.asarray(footprint, dtype=float)
+    if len(fp) == 5:
+        fp = fp[::-1]  # clockwise: the offsets must still point inwards
+    for delta in (1e-4, 3e-3, 0.01):
+        small = shapely.Polygon(fp + delta * inward_offsets(fp))
+        expected = shapely.Polygon(fp).buffer(-delta, join_style="mitre")
+        assert small.symmetric_difference(expected).area < 1e-12, delta
+        assert shapely.Polygon(fp).exterior.distance(small.exterior) == pytest.approx(delta, rel=1e-9)
+
+
 def test_steps_beside_obstacles_are_blocked_where_shapely_sees_them_collide():
     """The scheme's steps next to obstacles (``semi_lagrangian.wall_steps``) against shapely on
     200 poses of each motion from 150 nodes, for every column (each control's step, its double and triple,
     and the half and quarter steps of factored nodes): from an admissible node a step is
     blocked if and only if it collides; from a ghost (an inadmissible node sharing a cell with
-    an admissible one), a step counts only if it ends clear and is clear for all but
-    ``GHOST_DEPTH`` cells of its travel."""
+    an admissible one), a step counts if and only if the footprint, shrunk (shapely's mitred
+    inward buffer) by the least amount that clears the obstacles at the ghost, stays clear all
+    along it."""
     from planners.car import running_cost
-    from planners.semi_lagrangian import GHOST_DEPTH, SemiLagrangian
+    from planners.semi_lagrangian import GHOST_MARGIN, SemiLagrangian, ghost_shrink_limit
 
     car = Car()
     post = ((0.36, 0.49), (0.38, 0.49), (0.38, 0.51), (0.36, 0.51))
@@ -855,6 +899,8 @@ def test_steps_beside_obstacles_are_blocked_where_shapely_sees_them_collide():
     mask = problem.admissible_mask(grid)
     scheme = SemiLagrangian(problem, grid, mask, running_cost(car.control_set, 0.0), 2.0, True, 1, 1e-6, 1e6, 1e3, 3)
     scheme.factor(problem, np.inf)  # every node factored: the short steps checked too
+    limit = ghost_shrink_limit(grid, car)
+    assert limit == pytest.approx(0.5 * np.hypot(*grid.spacing[:2]))  # half a cell's diagonal
     inadmissible = ~mask.transpose(2, 0, 1)
     n_controls = len(car.control_set)
     assert scheme.durations.shape == (5 * n_controls,)  # steps of 1, 2, 3, 1/2 and 1/4
@@ -873,14 +919,17 @@ def test_steps_beside_obstacles_are_blocked_where_shapely_sees_them_collide():
             control, t = car.control_set[c % n_controls], scheme.durations[c]
             blocked = scheme.blocked[scheme.walls[k, i, j], c]
             if ghost:
-                depth = GHOST_DEPTH * scheme.tau / 2.0
-                end = car.flow(state, control, t)
-                late = _dense_min_distance(problem, state, control, min(depth, t), t)
-                end_clear = shapely.distance(car.polygons_at(*end), problem.workspace.obstacle_union) > 0
+                if c == 0:
+                    small = _shrunk_to_clear(problem, state, GHOST_MARGIN, limit)
+                if small is None:  # too deep for the shrunk car: every step blocked
+                    assert blocked, (state, control, t)
+                    seen["ghost blocked"] += 1
+                    continue
+                least = _dense_min_distance(problem, state, control, 0.0, t, body=small)
                 if blocked:
-                    assert not end_clear or late <= tol, (state, control, t)
+                    assert least <= tol, (state, control, t, least)
                 else:
-                    assert end_clear and late > 0, (state, control, t)
+                    assert least > 0, (state, control, t)
                 seen["ghost blocked" if blocked else "ghost clear"] += 1
                 continue
             end = car.flow(state, control, t)
