@@ -30,7 +30,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .geometry import CONTACT, clearance, contact_from, flow_pose, obstacle_clearance, wall_clearance
+from .geometry import CONTACT, collides, contact_from, flow_pose, obstacle_clearance, wall_clearance
 from .goal import in_goal_set
 from .interpolation import REACHABLE, interpolate_point, least_corner
 from .reeds_shepp import (DUBINS_WORDS, RS_WORDS, dubins_path, free_time, free_time_bound, reeds_shepp_best, reeds_shepp_ties,
@@ -128,7 +128,7 @@ def _lookahead(x, y, theta, v, w, c, u, grid, tau, clear0, speed, goal, controls
     best = np.inf
     for n in range(1, LOOKAHEAD_STEPS + 1):
         fx, fy, ft = flow_pose(x, y, theta, v, w, n * tau, W, d)
-        if clear0 - speed * n * tau <= CONTACT and clearance(fx, fy, ft, bounds, edges, footprint, radius) <= CONTACT:
+        if clear0 - speed * n * tau <= CONTACT and collides(fx, fy, ft, bounds, edges, footprint, radius):
             break
         q = _value_at(fx, fy, ft, u, grid, tau, goal, controls, cost, limits, bounds, edges, footprint, radius, W, d, reach)
         if q < REACHABLE:
@@ -360,58 +360,85 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
                 if ok:
                     return cv[q], cw[q]
                 left[q] = np.inf
-    # the lookahead minimiser among the controls whose step is collision-free
+    # The lookahead minimiser among the controls whose step is collision-free. The exact step
+    # checks cost most (nearly every pose in a tight spot is within a step of an obstacle), so
+    # the controls go best first and a step is checked only when its control could be chosen.
     m = controls.shape[0]
     limits = reach_limits(controls, W, d)
-    q_best = np.full(m, np.inf)
-    clear = np.zeros(m, dtype=np.bool_)
+    q = np.empty(m)
     for c in range(m):
         v, w = controls[c, 0], controls[c, 1]
-        if not _step_clear(x, y, theta, v, w, dt, wall_clear, obstacle_clear, rear_reach, bounds, edges, footprint, radius, W, d,
-                           reach):
+        q[c] = _lookahead(x, y, theta, v, w, c, u, grid, tau, clear0, _body_speed(v, w, rear_reach, W), goal, controls, cost, limits, bounds,
+                          edges, footprint, radius, W, d, reach)
+    order = np.argsort(q, kind="mergesort")  # stable: ties go to the lower index, as argmin's
+    state = np.zeros(m, np.int8)  # 0: not checked, 1: clear, 2: collides
+    # the best clear step that does not go back to where the car has just been; the best clear
+    # one if every clear step does (a loop is left out while another remains)
+    best, first_back = -1, -1
+    for n in range(m):
+        c = order[n]
+        if not q[c] < REACHABLE:
+            break
+        if not _checked_clear(state, c, x, y, theta, dt, wall_clear, obstacle_clear, rear_reach, controls, bounds, edges, footprint, radius,
+                              W, d, reach):
             continue
-        clear[c] = True
-        speed = _body_speed(v, w, rear_reach, W)
-        q_best[c] = _lookahead(x, y, theta, v, w, c, u, grid, tau, clear0, speed, goal, controls, cost, limits, bounds, edges, footprint,
-                               radius, W, d, reach)
-    if not clear.any():
-        return 0.0, 0.0  # every step collides: stand still
-    if n_recent > 0:
-        # a step back to where the car has just been is a loop: left out while another remains
-        revisit = np.zeros(m, dtype=np.bool_)
-        other = False
-        for c in range(m):
-            if q_best[c] < REACHABLE:
-                ex1, ey1, et1 = flow_pose(x, y, theta, controls[c, 0], controls[c, 1], dt, W, d)
-                revisit[c] = _visited(ex1, ey1, et1, recent, n_recent, grid)
-                other = other or not revisit[c]
-        if other:
-            for c in range(m):
-                if revisit[c]:
-                    q_best[c] = np.inf
-    best = int(np.argmin(q_best))
-    if q_best[best] < REACHABLE:
+        ex1, ey1, et1 = flow_pose(x, y, theta, controls[c, 0], controls[c, 1], dt, W, d)
+        if n_recent > 0 and _visited(ex1, ey1, et1, recent, n_recent, grid):
+            if first_back < 0:
+                first_back = c
+            continue
+        best = c
+        break
+    other = best >= 0
+    if not other:
+        best = first_back
+    if best >= 0:
         direction = 0.0 if not has_previous else math.copysign(1.0, previous_v) if previous_v != 0.0 else 0.0
         if direction != 0.0 and np.sign(controls[best, 0]) != direction:
             # reversing costs no time here: keep the direction on a near-tie, so as not to dither
-            alt, q_alt = -1, np.inf
-            for c in range(m):
-                if np.sign(controls[c, 0]) == direction and q_best[c] < q_alt:
-                    alt, q_alt = c, q_best[c]
-            if alt >= 0 and q_alt <= q_best[best] + hysteresis * tau:
-                best = alt
+            for n in range(m):
+                c = order[n]
+                if not q[c] <= q[best] + hysteresis * tau:
+                    break
+                if np.sign(controls[c, 0]) != direction:
+                    continue
+                if not _checked_clear(state, c, x, y, theta, dt, wall_clear, obstacle_clear, rear_reach, controls, bounds, edges, footprint,
+                                      radius, W, d, reach):
+                    continue
+                if other:
+                    ex1, ey1, et1 = flow_pose(x, y, theta, controls[c, 0], controls[c, 1], dt, W, d)
+                    if n_recent > 0 and _visited(ex1, ey1, et1, recent, n_recent, grid):
+                        continue
+                best = c
+                break
         return controls[best, 0], controls[best, 1]
     # no foot reachable: the step that ends at the least time-to-go, else any clear one
-    best, q_end = -1, np.inf
+    best, q_end, any_clear = -1, np.inf, -1
     for c in range(m):
-        if clear[c]:
+        if _checked_clear(state, c, x, y, theta, dt, wall_clear, obstacle_clear, rear_reach, controls, bounds, edges, footprint, radius, W, d,
+                          reach):
+            if any_clear < 0:
+                any_clear = c
             ex1, ey1, et1 = flow_pose(x, y, theta, controls[c, 0], controls[c, 1], dt, W, d)
             val = _value_at(ex1, ey1, et1, u, grid, tau, goal, controls, cost, limits, bounds, edges, footprint, radius, W, d, reach)
             if val < q_end:
                 best, q_end = c, val
+    if any_clear < 0:
+        return 0.0, 0.0  # every step collides: stand still
     if best < 0 or not q_end < REACHABLE:
-        best = int(np.argmax(clear))
+        best = any_clear
     return controls[best, 0], controls[best, 1]
+
+
+@njit(cache=True, inline="always")
+def _checked_clear(state, c, x, y, theta, dt, wall_clear, obstacle_clear, rear_reach, controls, bounds, edges, footprint, radius, W, d,
+                   reach):
+    """:func:`_step_clear` for control ``c``, worked out once per pose (``state[c]``: 0 not yet,
+    1 clear, 2 collides)."""
+    if state[c] == 0:
+        state[c] = 1 if _step_clear(x, y, theta, controls[c, 0], controls[c, 1], dt, wall_clear, obstacle_clear, rear_reach, bounds, edges,
+                                    footprint, radius, W, d, reach) else 2
+    return state[c] == 1
 
 
 @njit(parallel=True, cache=True)
