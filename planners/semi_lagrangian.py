@@ -58,9 +58,7 @@ GHOST_MARGIN = 1e-5
 # diagonal (the most a ghost overlaps, but for the turn) it enters the pocket's 0.1 slot at
 # headings the car cannot, its values there lure the expert, which then backs out again
 # (achieved / optimal on 50 pocket starts: mean 1.238 at one diagonal; 1.008 at half a
-# diagonal, as before ghosts shrank); and at half a diagonal the narrow spot's values meet the
-# truth bench's targets (max u / best path 1.026), which with no limit short of half the car's
-# width they do not (1.050).
+# diagonal, as before ghosts shrank; docs/bench/truth.md).
 GHOST_SHRINK = 0.5
 # Steps (fractions of tau) tried at factored nodes: an optimal path that reverses or switches
 # within tau of a node follows no single control for a whole step, and a full step alone then
@@ -527,7 +525,7 @@ def wall_steps(nodes, inadmissible, boxes, xg, yg, theta, controls, durations, p
         if shrink < 0.0:
             blocked[q, :nc] = True
             continue
-        small = footprint + (shrink + GHOST_MARGIN) * offsets
+        small = footprint + (shrink + GHOST_MARGIN) * offsets  # (radius: the whole footprint's, a bound for it)
         cs, sn = math.cos(th), math.sin(th)
         wall_clear = wall_clearance(x, y, cs, sn, bounds, small)
         clear = obstacle_clearance(x, y, cs, sn, edges, small, radius)
