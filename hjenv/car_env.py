@@ -9,7 +9,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from planners import Car, Goal, Problem, geometry, interpolation
+from planners import Car, Goal, Problem, geometry
+from planners.time_to_go import time_to_go_at
 
 from .cache import cached_value_function
 from .physics import CollisionWorld
@@ -238,11 +239,9 @@ class HJCarEnv(gym.Env):
         return self.problems[self._goal_id]
 
     def time_to_go(self, x: float, y: float, theta: float) -> float:
-        """The solver's optimal time from a pose to the current goal (``inf`` if unreachable)."""
-        vf = self.value_function()
-        dx, dy, dt = vf.grid.spacing
-        u = interpolation.interpolate_point(vf.theta_major, vf.grid.xlim[0], vf.grid.ylim[0], dx, dy, dt, x, y, theta)
-        return math.inf if u >= interpolation.REACHABLE else u
+        """The solver's optimal time from a pose to the current goal (``inf`` if unreachable or
+        inadmissible): ``ValueFunction.time_to_go``'s rule (:mod:`planners.time_to_go`)."""
+        return time_to_go_at(float(x), float(y), float(theta), *self.value_function().time_to_go_args)
 
     # -- gym API ------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):

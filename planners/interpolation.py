@@ -91,27 +91,21 @@ def interpolate(u, x0, y0, dx, dy, dt, px, py, pt):
     return out
 
 
-@njit(parallel=True, cache=True)
-def interpolate_reached(u, x0, y0, dx, dy, dt, px, py, pt):
+@njit(cache=True)
+def interpolate_reached_point(u, x0, y0, dx, dy, dt, px, py, pt):
     """Trilinear interpolation over the reached corners alone, renormalised (``BIG`` where none
     is reached or outside the grid): for admissible poses within a cell of a wall, whose cell
     has corners the front never reached."""
     nt = u.shape[0]
-    n = px.shape[0]
-    out = np.empty(n)
-    for m in prange(n):
-        out[m] = BIG
-        inside, a0, b0, t0, ax, ay, at = _cell(u.shape, x0, y0, dx, dy, dt, px[m], py[m], pt[m])
-        if not inside:
-            continue
-        total = 0.0
-        weight = 0.0
-        for q in range(8):
-            w = (ax if q & 1 else 1.0 - ax) * (ay if q & 2 else 1.0 - ay) * (at if q & 4 else 1.0 - at)
-            val = u[(t0 + 1) % nt if q & 4 else t0, a0 + (q & 1), b0 + ((q >> 1) & 1)]
-            if w > 0.0 and val < REACHABLE:
-                total += w * val
-                weight += w
-        if weight > 0.0:
-            out[m] = total / weight
-    return out
+    inside, a0, b0, t0, ax, ay, at = _cell(u.shape, x0, y0, dx, dy, dt, px, py, pt)
+    if not inside:
+        return BIG
+    total = 0.0
+    weight = 0.0
+    for q in range(8):
+        w = (ax if q & 1 else 1.0 - ax) * (ay if q & 2 else 1.0 - ay) * (at if q & 4 else 1.0 - at)
+        val = u[(t0 + 1) % nt if q & 4 else t0, a0 + (q & 1), b0 + ((q >> 1) & 1)]
+        if w > 0.0 and val < REACHABLE:
+            total += w * val
+            weight += w
+    return total / weight if weight > 0.0 else BIG

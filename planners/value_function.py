@@ -19,6 +19,7 @@ from .goal import Goal
 from .grid import Grid
 from .problem import Problem
 from .solve_info import SolveInfo
+from .time_to_go import times_to_go
 from .workspace import Workspace
 
 FORMAT_VERSION = 1
@@ -90,6 +91,11 @@ class ValueFunction:
         self.lookahead = float(getattr(info, "tau", 0.0) or 1.5 / max(1.0 / min(dx, dy), problem.car.W / dt))
         self.energy_weight = float((getattr(info, "extra", None) or {}).get("energy_weight", 0.0))
         self.cost_rate = running_cost(problem.car.control_set, self.energy_weight)  # per unit time, per control
+        controls = np.ascontiguousarray(problem.car.control_set, dtype=float)
+        # what planners.time_to_go.time_to_go_at reads after the pose
+        self.time_to_go_args = (self._u, grid.xlim[0], grid.ylim[0], dx, dy, dt, problem.goal.row, controls,
+                                np.ascontiguousarray(self.cost_rate, dtype=float), self.lookahead,
+                                *seeding.reach_limits(controls, problem.car.W, problem.car.d), *problem.geometry.motion_args)
 
     @property
     def car(self) -> Car:
@@ -124,23 +130,16 @@ class ValueFunction:
         """
         x, y, theta = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x, y, theta)))
         shape = x.shape
-        dx, dy, dt = self.grid.spacing
         px, py, pt = (np.ascontiguousarray(a.ravel()) for a in (x, y, theta))
-        out = interpolation.interpolate(self._u, self.grid.xlim[0], self.grid.ylim[0], dx, dy, dt, px, py, pt)
-        if not self.goal.is_point:
-            # Within a step of a goal set (the scheme's, two cells) the interpolation mixes the
-            # set's zeros with the values beside it; a control held into the set is a path, an
-            # upper bound on the value (the one seeding gives the nodes there, see
-            # seeding.least_entry).
-            out = np.minimum(out, self.entry_values(px, py, pt))
         if check_collision:
-            collides = np.asarray(self.problem.collides(px, py, pt)).reshape(-1)
-            near_wall = np.flatnonzero((out >= interpolation.REACHABLE) & ~collides)
-            if len(near_wall):
-                out[near_wall] = interpolation.interpolate_reached(
-                    self._u, self.grid.xlim[0], self.grid.ylim[0], dx, dy, dt, px[near_wall], py[near_wall], pt[near_wall])
-            out[collides] = np.inf
-        out[out >= interpolation.REACHABLE] = np.inf
+            out = times_to_go(px, py, pt, *self.time_to_go_args)
+        else:
+            dx, dy, dt = self.grid.spacing
+            out = interpolation.interpolate(self._u, self.grid.xlim[0], self.grid.ylim[0], dx, dy, dt, px, py, pt)
+            if not self.goal.is_point:
+                # within a step of a goal set, as planners.time_to_go reads it
+                out = np.minimum(out, self.entry_values(px, py, pt))
+            out[out >= interpolation.REACHABLE] = np.inf
         out = out.reshape(shape)
         return out if shape else float(out)
 

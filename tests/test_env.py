@@ -204,6 +204,25 @@ def test_time_to_go_falls_by_dt_along_the_solver_path(env):
     assert abs(np.mean(drops[finite]) - e.dt) < 0.25 * e.dt
 
 
+def test_the_env_reads_time_to_go_as_the_value_function_does_next_to_walls():
+    """``info["time_to_go"]`` and the env's ``time_to_go`` are ``ValueFunction.time_to_go``
+    (one rule, ``planners.time_to_go``) at every pose of expert episodes in the narrow spot,
+    where every pose near the goal lies within a cell of a wall: the same values to the bit,
+    finite all along, and 0 where the episodes end in the goal set."""
+    from agents.evaluation import run_episode
+    from agents.expert import HJExpert
+
+    env = gym.make("HJCarNarrowSpot-v0", grid_shape=(61, 57, 48))
+    expert = HJExpert(env)
+    for seed in range(4):
+        e = run_episode(env, expert, seed=seed)
+        vf = env.unwrapped.value_function()
+        assert e.success
+        mine = np.array([env.unwrapped.time_to_go(*s) for s in e.states])
+        np.testing.assert_array_equal(mine, vf.time_to_go(*e.states.T))
+        assert np.isfinite(mine).all() and mine[-1] == 0.0 and e.final_time_to_go == 0.0
+
+
 def test_bad_actions_raise_and_large_ones_are_clipped(env):
     env.reset(seed=0, options={"start": (-0.5, -0.6, 0.0), "goal_index": 0})
     for bad in ([np.nan, 0.0], [0.0, np.inf]):

@@ -1,0 +1,46 @@
+"""The solver's time-to-go at a pose: the one rule by which the value function and the
+environment read the values.
+
+Trilinear interpolation of the nodes; within the lookahead step of a goal set the least of that
+and the cost of holding one control into the set, collision-free (:func:`seeding.least_entry`:
+the interpolation there mixes the set's zeros with the values beside it); ``inf`` where the
+footprint collides; at an admissible pose whose cell has a corner the front never reached
+(within a cell of a wall), the interpolation over the reached corners alone; ``inf`` where
+nothing is reached.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from .geometry import collides
+from .interpolation import REACHABLE, interpolate_point, interpolate_reached_point
+from .seeding import least_entry
+
+
+@njit(cache=True)
+def time_to_go_at(x, y, theta, u, x0, y0, dx, dy, dt, goal, controls, cost, horizon, speed, turn, bounds, edges, footprint, radius, W,
+                  d, reach):
+    """The time-to-go at one pose (see the module's docstring): ``u`` laid out ``(theta, x,
+    y)`` on the grid ``x0, y0, dx, dy, dt``; ``goal`` the goal's row; ``controls``, ``cost``,
+    ``horizon``, ``speed``, ``turn``: what :func:`seeding.least_entry` reads; the rest the
+    collision rule's arrays (``Geometry.motion_args``)."""
+    if collides(x, y, theta, bounds, edges, footprint, radius):
+        return np.inf
+    q = min(interpolate_point(u, x0, y0, dx, dy, dt, x, y, theta),
+            least_entry(x, y, theta, goal, controls, cost, horizon, speed, turn, bounds, edges, footprint, radius, W, d, reach))
+    if not q < REACHABLE:
+        q = interpolate_reached_point(u, x0, y0, dx, dy, dt, x, y, theta)
+    return q if q < REACHABLE else np.inf
+
+
+@njit(parallel=True, cache=True)
+def times_to_go(px, py, pt, u, x0, y0, dx, dy, dt, goal, controls, cost, horizon, speed, turn, bounds, edges, footprint, radius, W, d,
+                reach):
+    """:func:`time_to_go_at` at each pose of the flat arrays ``px, py, pt``."""
+    out = np.empty(px.shape[0])
+    for n in prange(px.shape[0]):
+        out[n] = time_to_go_at(px[n], py[n], pt[n], u, x0, y0, dx, dy, dt, goal, controls, cost, horizon, speed, turn, bounds, edges,
+                               footprint, radius, W, d, reach)
+    return out
