@@ -248,6 +248,21 @@ def test_shaped_reward_is_time_plus_potential_difference():
         assert r == pytest.approx(-e.unwrapped.dt + u - info["time_to_go"])
 
 
+def test_a_shaped_collision_costs_the_penalty_and_the_potential_difference():
+    """Driving into the right wall with the shaped reward: the car stops where it first touches
+    it (the contact time's pose, still clear by the collision rule's margin, so its time-to-go
+    is finite), and the step's reward is the time and the penalty plus ``u(s) - u(s')``."""
+    e = gym.make("HJCar-v0", reward_mode="shaped", **SMALL)
+    _, info = e.reset(options={"start": (0.85, 0.0, 0.0), "goal_index": 0})
+    for _ in range(100):
+        u = info["time_to_go"]
+        _, r, term, _, info = e.step(np.array([1.0, 0.0], np.float32))
+        if term:
+            break
+    assert term and info["collision"] and math.isfinite(info["time_to_go"])
+    assert r == pytest.approx(-e.unwrapped.dt - e.unwrapped.collision_penalty + u - info["time_to_go"])
+
+
 def test_goal_env_reward_is_zero_exactly_on_success_and_success_ends_the_episode():
     """The goal env judges success on the numbers it observes: reward 0 iff ``is_success``, and
     success terminates, also for starts a hair inside and outside the goal's radius."""
