@@ -10,7 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from planners import Car, Goal, Problem, geometry
-from planners.time_to_go import time_to_go_at
+from planners.time_to_go import time_to_go_at, time_to_go_clear
 
 from .cache import cached_value_function
 from .physics import CollisionWorld
@@ -323,7 +323,8 @@ class HJCarEnv(gym.Env):
         self._state = np.array([x, y, th])
         self._trail.append((x, y))
         success = self._success() and not collision
-        u_prev, self._u = self._u, self.time_to_go(x, y, th)
+        # the step's end was checked exactly (where it collided, the car stopped at the contact)
+        u_prev, self._u = self._u, time_to_go_clear(x, y, th, *self.value_function().time_to_go_args)
         reward = -self.dt - (self.collision_penalty if collision else 0.0)
         if self.reward_mode == "shaped":
             reward += self._potential(u_prev) - self._potential(self._u)

@@ -32,10 +32,11 @@ from numba import njit, prange
 
 from .geometry import CONTACT, collides, contact_from, flow_pose, obstacle_clearance, wall_clearance
 from .goal import in_goal_set
-from .interpolation import REACHABLE, interpolate_point, least_corner
+from .interpolation import REACHABLE, least_corner
 from .reeds_shepp import (DUBINS_WORDS, RS_WORDS, dubins_path, free_time, free_time_bound, reeds_shepp_best, reeds_shepp_ties,
                           relative_pose, segment_control)
-from .seeding import free_path_time, least_entry, may_enter, reach_limits, shortest_clear
+from .seeding import free_path_time, reach_limits, shortest_clear
+from .time_to_go import value_at
 from .value_function import LOOKAHEAD_STEPS  # the same horizons as ValueFunction.lookahead_values
 
 # The hand-over's search runs where the value is at most this times the hand-over time: a value
@@ -105,32 +106,21 @@ def _path_controls(x, y, theta, gx, gy, gtheta, dubins, W, d, dt):
 
 
 @njit(cache=True)
-def _value_at(x, y, theta, u, grid, tau, goal, controls, cost, limits, bounds, edges, footprint, radius, W, d, reach):
-    """The value at a pose as ``ValueFunction.time_to_go`` gives it without the collision test:
-    the interpolation of ``u``, or holding a control into the goal set within the lookahead step
-    ``tau`` where that is less (``seeding.least_entry``; ``limits``: ``seeding.reach_limits`` of
-    the controls); ``>= REACHABLE`` where neither reaches."""
-    q = interpolate_point(u, grid[0], grid[1], grid[2], grid[3], grid[4], x, y, theta)
-    if not may_enter(x, y, theta, goal, tau, limits[0], limits[1]):
-        return q  # (most poses: spared the call)
-    return min(q, least_entry(x, y, theta, goal, controls, cost, tau, limits[0], limits[1], bounds, edges, footprint, radius, W, d, reach))
-
-
-@njit(cache=True)
 def _lookahead(x, y, theta, v, w, c, u, grid, tau, clear0, speed, goal, controls, cost, limits, bounds, edges, footprint, radius, W, d,
                reach):
     """``min_h [h cost[c] + u(flow(s, c, h))]`` for control ``c = (v, w)`` over the lookahead
     horizons while each foot is clear (``>= REACHABLE`` where no foot is reachable): a foot inside
     an obstacle would read the ghosts' values (see :mod:`planners.semi_lagrangian`); ``u`` at a
-    foot as :func:`_value_at` gives it. ``clear0``: the pose's clearance; ``speed``: the body's
-    under the control (see :func:`_body_speed`): a foot is clear without a check while they
-    prove it."""
+    foot as :func:`planners.time_to_go.value_at` gives it. ``clear0``: the pose's clearance;
+    ``speed``: the body's under the control (see :func:`_body_speed`): a foot is clear without a
+    check while they prove it."""
     best = np.inf
     for n in range(1, LOOKAHEAD_STEPS + 1):
         fx, fy, ft = flow_pose(x, y, theta, v, w, n * tau, W, d)
         if clear0 - speed * n * tau <= CONTACT and collides(fx, fy, ft, bounds, edges, footprint, radius):
             break
-        q = _value_at(fx, fy, ft, u, grid, tau, goal, controls, cost, limits, bounds, edges, footprint, radius, W, d, reach)
+        q = value_at(fx, fy, ft, u, grid[0], grid[1], grid[2], grid[3], grid[4], goal, controls, cost, tau, limits[0], limits[1], bounds,
+                     edges, footprint, radius, W, d, reach)
         if q < REACHABLE:
             best = min(best, n * tau * cost[c] + q)
     return best if best < np.inf else 2.0 * REACHABLE
@@ -420,7 +410,8 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
             if any_clear < 0:
                 any_clear = c
             ex1, ey1, et1 = flow_pose(x, y, theta, controls[c, 0], controls[c, 1], dt, W, d)
-            val = _value_at(ex1, ey1, et1, u, grid, tau, goal, controls, cost, limits, bounds, edges, footprint, radius, W, d, reach)
+            val = value_at(ex1, ey1, et1, u, grid[0], grid[1], grid[2], grid[3], grid[4], goal, controls, cost, tau, limits[0], limits[1],
+                           bounds, edges, footprint, radius, W, d, reach)
             if val < q_end:
                 best, q_end = c, val
     if any_clear < 0:

@@ -298,17 +298,6 @@ def least_entry(x, y, theta, goal, controls, cost, horizon, speed, turn, bounds,
 
 
 @njit(parallel=True, cache=True)
-def least_entries(x, y, theta, goal, controls, cost, horizon, bounds, edges, footprint, radius, W, d, reach):
-    """:func:`least_entry` at each pose of the arrays ``x, y, theta``."""
-    out = np.empty(x.shape[0])
-    speed, turn = reach_limits(controls, W, d)
-    for n in prange(x.shape[0]):
-        out[n] = least_entry(x[n], y[n], theta[n], goal, controls, cost, horizon, speed, turn, bounds, edges, footprint, radius, W, d,
-                             reach)
-    return out
-
-
-@njit(parallel=True, cache=True)
 def seed_entries(u, fixed, xg, yg, theta, goal, controls, horizon, bounds, edges, footprint, radius, W, d, reach):
     """At every node not ``fixed`` (laid out ``(theta, x, y)``): ``u`` becomes the least of
     itself and :func:`least_entry`. Next to the set that is its time-to-go, where the sampled

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import interpolation, seeding
+from . import seeding
 from .atomic import atomic_write
 from .car import Car, running_cost
 from .exact import flow_rows, free_space_path, free_space_time
@@ -131,25 +131,8 @@ class ValueFunction:
         x, y, theta = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x, y, theta)))
         shape = x.shape
         px, py, pt = (np.ascontiguousarray(a.ravel()) for a in (x, y, theta))
-        if check_collision:
-            out = times_to_go(px, py, pt, *self.time_to_go_args)
-        else:
-            dx, dy, dt = self.grid.spacing
-            out = interpolation.interpolate(self._u, self.grid.xlim[0], self.grid.ylim[0], dx, dy, dt, px, py, pt)
-            if not self.goal.is_point:
-                # within a step of a goal set, as planners.time_to_go reads it
-                out = np.minimum(out, self.entry_values(px, py, pt))
-            out[out >= interpolation.REACHABLE] = np.inf
-        out = out.reshape(shape)
+        out = times_to_go(px, py, pt, check_collision, *self.time_to_go_args).reshape(shape)
         return out if shape else float(out)
-
-    def entry_values(self, x, y, theta) -> np.ndarray:
-        """The least cost of holding one control until the pose is in the goal set, within the
-        lookahead step and collision-free (``inf`` elsewhere and for a point goal): flat arrays
-        of poses (see :func:`planners.seeding.least_entry`)."""
-        return seeding.least_entries(x, y, theta, self.goal.row, np.ascontiguousarray(self.car.control_set, dtype=float),
-                                     np.ascontiguousarray(self.cost_rate, dtype=float), self.lookahead,
-                                     *self.problem.geometry.motion_args)
 
     def gradient(self, x, y, theta) -> np.ndarray:
         """``(u_x, u_y, u_theta)`` by central differences of the interpolant, shape ``(..., 3)``."""

@@ -1144,8 +1144,8 @@ def test_time_to_go_next_to_a_goal_set_is_no_more_than_driving_straight_in(car):
     the pose is in the set (the motion sampled every 10 µs with ``Car.flow`` and
     ``Goal.contains``); and the expert's numba kernel reads the same values there."""
     from planners.interpolation import interpolate_point
-    from planners.policy import _value_at
     from planners.seeding import reach_limits
+    from planners.time_to_go import value_at
 
     goal = Goal(0.5, 0.5, 0.0, position_tol=0.02, heading_tol=0.1)
     vf = solve(car, Grid((61, 61, 36)), goal=goal, quiet=True)
@@ -1167,8 +1167,8 @@ def test_time_to_go_next_to_a_goal_set_is_no_more_than_driving_straight_in(car):
         value = vf.time_to_go(*pose)
         assert value <= entry
         entered += entry < np.inf
-        kernel = _value_at(*pose, vf.theta_major, grid, vf.lookahead, goal.row, controls, cost, reach_limits(controls, car.W, car.d),
-                           *vf.problem.geometry.motion_args)
+        kernel = value_at(*pose, vf.theta_major, *grid, goal.row, controls, cost, vf.lookahead, *reach_limits(controls, car.W, car.d),
+                          *vf.problem.geometry.motion_args)
         assert kernel == value
         above += interpolate_point(vf.theta_major, *grid, *pose) > entry + 1e-6  # the interpolation alone
     assert entered > 50 and above > 10
