@@ -80,7 +80,7 @@ ORDERS = [(si, sj, sk) for si in (1, -1) for sj in (1, -1) for sk in (1, -1)]
 
 @njit(parallel=True, cache=True, fastmath=False)
 def semi_lagrangian_sweep(u, fixed, cost, n_base, rows, corr, u0, walls, blocked, limit, oi, oj, ok, wx, wy, wt, in_row, n_in_row,
-                          bits, si, sj, sk, nchunks):
+                          bits, si, sj, sk, nchunks, moved, tol):
     """``u(s) = min_c [cost_c + I[u](Phi_c(s, tau))]`` with trilinear ``I``, one pass.
 
     The foot of the characteristic from node ``(k, i, j)`` under control ``c`` is the node offset
@@ -94,6 +94,10 @@ def semi_lagrangian_sweep(u, fixed, cost, n_base, rows, corr, u0, walls, blocked
     node in the sweep's order. Factored nodes and ghosts (``SCALAR`` set in ``bits``) and nodes
     with no whole stencil reached take the node-by-node update (:func:`_semi_lagrangian_node`)
     whole. Every node's update is thus the one a node-by-node pass in the same order gives.
+
+    ``moved`` is set where a node falls by more than ``tol`` (left as it is elsewhere): the
+    caller re-sweeps those nodes once they are few (see :class:`SemiLagrangian`) without copying
+    and comparing the whole grid each pass.
     """
     nt, nx, ny = u.shape
     res = np.zeros(nchunks)
@@ -129,6 +133,8 @@ def semi_lagrangian_sweep(u, fixed, cost, n_base, rows, corr, u0, walls, blocked
                         diff = old - best if old < REACHABLE else np.inf
                         if diff > r:
                             r = diff
+                        if diff > tol:
+                            moved[k, i, j] = True
         res[ch] = r
     return res.max()
 
@@ -962,6 +968,7 @@ class SemiLagrangian:
         """Call once the initial values are in."""
         self.thin_mask &= ~self.fixed
         self.bits = step_bits(self.walls, self.blocked, self.rows, self.n_base)
+        self.moving = np.zeros(self.u.shape, np.bool_)  # the nodes a strict pass moved by more than tol
         self.free_nodes = int((~self.fixed).sum())
         self.node_updates = 0
 
@@ -969,19 +976,20 @@ class SemiLagrangian:
         """Pass ``n``: its sup-norm change, and whether it may end the solve."""
         order = sweep_orders(self.grid, n, self.aligned)
         self.node_updates += self.free_nodes
+        args = (self.u, self.fixed, self.cost, self.n_base, self.rows, self.corr, self.u0, self.walls, self.blocked, self.unreachable,
+                *self.tables, *self.in_row, self.bits, *order, self.threads, self.moving)
         if self.strict_from is None:
-            r = semi_lagrangian_sweep(self.u, self.fixed, self.cost, self.n_base, self.rows, self.corr, self.u0, self.walls, self.blocked, self.unreachable, *self.tables, *self.in_row, self.bits, *order, self.threads)
+            r = semi_lagrangian_sweep(*args, np.inf)
             self._reached.append(int(np.count_nonzero(self.u < self.unreachable)))
             if len(self._reached) > CYCLE and self._reached[-1] - self._reached[-1 - CYCLE] <= SETTLED_GROWTH * self.free_nodes:
                 self.u[self.u >= self.unreachable] = BIG
                 self.strict_from = n + 1
             return r, False
-        before = self.u.copy()
-        r = semi_lagrangian_sweep(self.u, self.fixed, self.cost, self.n_base, self.rows, self.corr, self.u0, self.walls, self.blocked, self.unreachable, *self.tables, *self.in_row, self.bits, *order, self.threads)
         # the nodes still moving, once they are few: loops of nodes leaning on each other
-        moving = before - self.u > self.tol
-        few = np.count_nonzero(moving) <= SLOW_FRACTION * self.free_nodes
-        slow = np.argwhere(self.thin_mask | moving if few else self.thin_mask)
+        self.moving.fill(False)
+        r = semi_lagrangian_sweep(*args, self.tol)
+        few = np.count_nonzero(self.moving) <= SLOW_FRACTION * self.free_nodes
+        slow = np.argwhere(self.thin_mask | self.moving if few else self.thin_mask)
         if len(slow):
             self.node_updates += THIN_REPEATS * len(slow)
             r = max(r, semi_lagrangian_nodes(self.u, self.fixed, self.cost, self.n_base, self.rows, self.corr, self.u0, self.walls, self.blocked, self.unreachable, *self.tables, slow, THIN_REPEATS, self.tol))

@@ -950,8 +950,9 @@ def test_a_pass_along_rows_gives_the_node_by_node_pass_bit_for_bit(controls):
     with factor rows, ghosts or no whole stencil one by one; against the plain Gauss-Seidel pass
     (``_semi_lagrangian_node`` at every node in the same order) beside a post and a bar, with a
     factored point goal, blocked steps and ghosts, over every pass of a solve in both sweep
-    orders: the same values, bit for bit, pass after pass. With the finer control set the
-    steps' flags do not fit the bits, and every node with checked steps goes node by node."""
+    orders: the same values, bit for bit, pass after pass, and the nodes it marks as moved are
+    those that fell by more than the tolerance. With the finer control set the steps' flags do
+    not fit the bits, and every node with checked steps goes node by node."""
     from numba import njit
 
     from planners.car import running_cost
@@ -996,8 +997,11 @@ def test_a_pass_along_rows_gives_the_node_by_node_pass_bit_for_bit(controls):
         order = sweep_orders(grid, n)
         expected = u.copy()
         plain(expected, *args, *order)
-        semi_lagrangian_sweep(u, *args, *scheme.in_row, bits, *order, 1)
+        before = u.copy()
+        moved = np.zeros(u.shape, bool)
+        semi_lagrangian_sweep(u, *args, *scheme.in_row, bits, *order, 1, moved, 1e-6)
         np.testing.assert_array_equal(u, expected)
+        np.testing.assert_array_equal(moved, before - u > 1e-6)  # what the solve re-sweeps once few
     assert (u < 1e3).sum() > 0.5 * (~scheme.fixed).sum()  # the front has passed most nodes
 
 
