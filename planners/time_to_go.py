@@ -16,10 +16,10 @@ from numba import njit, prange
 
 from .geometry import collides
 from .interpolation import REACHABLE, interpolate_point, interpolate_reached_point
-from .seeding import least_entry
+from .seeding import least_entry, may_enter
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # inlined, the entry's test in place: a call with these arrays costs more than both tests
 def value_at(x, y, theta, u, x0, y0, dx, dy, dt, goal, controls, cost, horizon, speed, turn, bounds, edges, footprint, radius, W, d,
              reach):
     """The interpolation of ``u`` (laid out ``(theta, x, y)`` on the grid ``x0, y0, dx, dy,
@@ -28,8 +28,10 @@ def value_at(x, y, theta, u, x0, y0, dx, dy, dt, goal, controls, cost, horizon, 
     ``cost``, ``speed``, ``turn`` and the collision rule's arrays, ``Geometry.motion_args``);
     ``>= REACHABLE`` where neither reaches. No collision test: what the expert's lookahead reads
     at feet it has checked."""
-    return min(interpolate_point(u, x0, y0, dx, dy, dt, x, y, theta),
-               least_entry(x, y, theta, goal, controls, cost, horizon, speed, turn, bounds, edges, footprint, radius, W, d, reach))
+    q = interpolate_point(u, x0, y0, dx, dy, dt, x, y, theta)
+    if not may_enter(x, y, theta, goal, horizon, speed, turn):
+        return q  # (least_entry's own first test: most feet lie beyond the set's reach)
+    return min(q, least_entry(x, y, theta, goal, controls, cost, horizon, speed, turn, bounds, edges, footprint, radius, W, d, reach))
 
 
 @njit(cache=True)
