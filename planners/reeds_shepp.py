@@ -240,10 +240,9 @@ TIE = 1e-9
 def _search(x, y, phi, limit):
     """:func:`reeds_shepp_search` among the candidates no longer than ``limit`` (length ``inf``
     where there is none), and a bit per candidate within ``TIE`` of the least length found when
-    it was tried (those that tie with the shortest among them). Nothing longer than the
-    runner-up so far can change either, so each formula is cut off there."""
+    it was tried (those that tie with the shortest among them). Nothing longer than the least
+    length so far (with ``TIE``) can change either, so each formula is cut off there."""
     best = np.inf
-    runner_up = np.inf
     ties = 0
     index = -1
     word = -1
@@ -260,9 +259,10 @@ def _search(x, y, phi, limit):
             sx = -1.0 if sym == 1 or sym == 3 else 1.0
             sy = -1.0 if sym >= 2 else 1.0
             # sin is odd and cos even: the symmetries' sines and cosines are exact
-            # nothing longer than the runner-up can change the result (the slack: rounding)
+            # nothing longer than the least so far, with TIE, can change the result (a tie bit
+            # is set only within it; the slack: rounding)
             ok, w, s0, s1, s2, s3, s4 = _rs_family(fam, sx * bx, sy * by, sx * sy * phi, sx * sy * sp, cp,
-                                                   min(limit, runner_up) + 1e-9)
+                                                   min(limit, best + TIE) + 1e-9)
             if not ok:
                 continue
             L = abs(s0) + abs(s1) + abs(s2) + abs(s3) + abs(s4)
@@ -271,13 +271,10 @@ def _search(x, y, phi, limit):
             if L <= best + TIE:
                 ties |= 1 << (4 * fam + sym)
             if L < best:
-                runner_up = best
                 best = L
                 index = 4 * fam + sym
                 word = w + (1 if sy < 0 else 0)
                 b0, b1, b2, b3, b4 = sx * s0, sx * s1, sx * s2, sx * s3, sx * s4
-            elif L < runner_up:
-                runner_up = L
     return best, index, word, b0, b1, b2, b3, b4, ties
 
 
