@@ -3,8 +3,11 @@
 For each env, ``--episodes`` seeded random starts (the same for every version): success,
 collisions, achieved / optimal time (the solver's time-to-go at the start), in free space also
 achieved / exact Reeds-Shepp time to the goal pose; then the expert's speed: actions per second
-for one env (``predict`` on one observation, the time inside ``predict`` only), and for a
-``SyncVectorEnv`` of ``--batch`` envs (``predict`` on the batch of observations).
+for one env (``predict`` on one observation, the time inside ``predict`` only), for a
+``SyncVectorEnv`` of ``--batch`` envs (``predict`` on the batch of observations), and the
+kernel's own time per pose (``planners.policy.expert_control`` called from numba on every pose
+of the episodes, without the hand-over's search near the goal and with it: what ``predict``'s
+Python share and the machine's drift hide).
 
     python benchmarks/bench_expert.py                         # this checkout
     python benchmarks/bench_expert.py --against /tmp/main     # and another (git worktree add /tmp/main <commit>)
@@ -67,6 +70,34 @@ layout = getattr(env.unwrapped, "map", None) or getattr(env.unwrapped, "scenario
 if not layout.obstacles:
     car, goal = env.unwrapped.car, env.unwrapped.goals[0].pose
     out["vs_rs"] = float(np.mean([e.time / free_space_time(car, e.start, goal) for e in eps if e.success]))
+# the kernel alone (numba calling numba, no predict around it) on the episodes' poses, with the
+# hand-over's search and without it: least of 3 passes over them, microseconds per pose
+if len(env.unwrapped.goals) == 1:
+    from numba import njit
+    from planners.policy import expert_control
+
+    @njit
+    def kernel_loop(S, recent, u, grid, controls, cost, tau, hysteresis, dt, goal, targets, offsets, between, handover, candidates,
+                    dubins, bounds, edges, footprint, radius, W, d, reach):
+        total = 0.0
+        for n in range(S.shape[0]):
+            v, w = expert_control(S[n, 0], S[n, 1], S[n, 2], 1.0, 0.0, True, recent, 0, u, grid, controls, cost, tau, hysteresis, dt,
+                                  goal, targets, offsets, between, handover, candidates, dubins, bounds, edges, footprint, radius, W, d,
+                                  reach)
+            total += v
+        return total
+
+    poses = np.ascontiguousarray(np.concatenate([e.states[:-1] for e in eps]))
+    recent = np.zeros((1, 3))
+    full = expert.policy.policy_args(0)
+    for key, policy_args in (("kernel_us", full), ("kernel_us_lookahead", full[:11] + (0.0,) + full[12:])):
+        kernel_loop(poses[:2], recent, *policy_args)
+        times = []
+        for _ in range(3):
+            t = time.perf_counter()
+            kernel_loop(poses, recent, *policy_args)
+            times.append(time.perf_counter() - t)
+        out[key] = 1e6 * min(times) / len(poses)
 vec = gym.vector.SyncVectorEnv([lambda: gym.make(env_id) for _ in range(batch)])
 policy = HJExpert(vec)
 obs, _ = vec.reset(seed=list(range(batch)))
@@ -104,8 +135,8 @@ def main(argv=None):
     print(f"machine: {platform.node()} {platform.machine()} {platform.processor() or ''} cores={os.cpu_count()} "
           f"python={platform.python_version()}; {args.episodes} episodes per env, batch {args.batch}, repeat {args.repeat}")
     print("| env | checkout | success | collisions | mean | p90 | max | vs RS | actions/s one env (least / median) "
-          f"| actions/s, {args.batch} envs (least / median) |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+          f"| actions/s, {args.batch} envs (least / median) | kernel µs / pose: lookahead only, all (least) |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for env_id in args.envs:
         results = {root: [] for root in roots}
         for _ in range(args.repeat):
@@ -121,9 +152,16 @@ def main(argv=None):
             many = [r["batch_actions_per_second"] for r in runs]
             print(f"| {env_id} | {name} | {q['success']:.1%} | {round(q['collision'] * args.episodes)} | {q['ratio_mean']:.3f} | "
                   f"{q['ratio_p90']:.3f} | {q['ratio_max']:.3f} | {q.get('vs_rs', float('nan')):.3f} | "
-                  f"{min(one):,.0f} / {np.median(one):,.0f} | {min(many):,.0f} / {np.median(many):,.0f} |", flush=True)
+                  f"{min(one):,.0f} / {np.median(one):,.0f} | {min(many):,.0f} / {np.median(many):,.0f} | "
+                  f"{_least(runs, 'kernel_us_lookahead')} / {_least(runs, 'kernel_us')} |", flush=True)
     print("ratios: achieved time (steps x dt) / the solver's time-to-go at the start (successes); vs RS: / the exact "
-          "Reeds-Shepp time to the goal pose (free space)")
+          "Reeds-Shepp time to the goal pose (free space); kernel: planners.policy.expert_control called from numba on every "
+          "pose of the episodes (previous action (1, 0), no recent poses), without the hand-over's search and with it")
+
+
+def _least(runs: list[dict], key: str) -> str:
+    values = [r[key] for r in runs if key in r]
+    return f"{min(values):.1f}" if values else "-"
 
 
 if __name__ == "__main__":
