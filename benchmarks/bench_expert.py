@@ -156,7 +156,8 @@ def main(argv=None):
                   f"{_least(runs, 'kernel_us_lookahead')} / {_least(runs, 'kernel_us')} |", flush=True)
     print("ratios: achieved time (steps x dt) / the solver's time-to-go at the start (successes); vs RS: / the exact "
           "Reeds-Shepp time to the goal pose (free space); kernel: planners.policy.expert_control called from numba on every "
-          "pose of the episodes (previous action (1, 0), no recent poses), without the hand-over's search and with it")
+          "pose of the episodes (previous action (1, 0), no recent poses), without the hand-over's search and with it "
+          "(-: an env with several goals, whose episodes do not record theirs)")
 
 
 def _least(runs: list[dict], key: str) -> str:
