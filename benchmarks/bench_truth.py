@@ -6,7 +6,8 @@ set) and the shortest collision-free path known (an upper bound): the shortest R
 of the rear axle that OMPL's AORRTC finds (each query in a process of its own, the path checked
 every millimetre after simplifying), or the rollout of any version's value function where that
 is shorter, verified independently with shapely every millimetre of the footprint's motion
-(:func:`planners.truth.verified_time`). In tight spots the rollouts are often the shorter: OMPL's
+(:func:`planners.truth.verified_time`), this run's or one kept from an earlier run. In tight
+spots the rollouts are often the shorter: OMPL's
 AORRTC finds paths slowly where a car must reverse several times, and its Reeds-Shepp paths
 never turn on the spot, which the car can. Starts whose free-space path
 to the set is collision-free have an exact value: the lower bound; the others are where the
@@ -22,7 +23,9 @@ The random starts are drawn without the solver, so ``--against DIR`` (another ch
 same OMPL paths, in a fresh process, row beside row. OMPL's answers are kept in ``--truth-cache``
 (default ``runs/truth-cache.json``), keyed by scenario, start, time limit and seed; a start's
 best OMPL path is the shortest of every query kept for it, so a run with a longer
-``--time-limit`` tightens the bounds of every later run.
+``--time-limit`` tightens the bounds of every later run. The shortest verified rollout from each
+start, of every version run so far, is kept there too: a table does not depend on which
+checkouts ran beside each other.
 
     python benchmarks/bench_truth.py                      # every built-in map and post_and_bar, 50 random starts
     python benchmarks/bench_truth.py --quick              # small grids, few starts, short queries
@@ -119,6 +122,15 @@ def truth_key(name: str, start, time_limit: float, seed: int) -> str:
     return json.dumps([name, [round(float(v), 12) for v in start], time_limit, seed])
 
 
+def rollout_key(name: str, start) -> str:
+    """The cache's key of the shortest verified rollout from a start, of any version run so far."""
+    return json.dumps([name, [round(float(v), 12) for v in start], "rollout"])
+
+
+def is_rollout_key(key: str) -> bool:
+    return json.loads(key)[2:3] == ["rollout"]
+
+
 def truth(name: str, n_random: int, time_limit: float, seed: int, cache: dict, jobs: int = 1) -> list[dict]:
     """Per start: the lower bound, whether its path is clear, and the shortest path OMPL found
     (blocked starts): this run's query, or any other kept in ``cache`` for the same start (a
@@ -126,8 +138,10 @@ def truth(name: str, n_random: int, time_limit: float, seed: int, cache: dict, j
     problem, named, box = scenario_problem(name)
     samples = dense_goal_samples(problem.goal)
     starts = np.concatenate([named, random_starts(problem, samples, n_random, seed, box)])
-    known: dict[str, float] = {}  # the shortest cached path per (scenario, start)
+    known: dict[str, float] = {}  # the shortest cached OMPL path per (scenario, start)
     for key, entry in cache.items():
+        if is_rollout_key(key):
+            continue
         where = json.dumps(json.loads(key)[:2])
         if entry["upper"] is not None:
             known[where] = min(known.get(where, np.inf), entry["upper"])
@@ -256,7 +270,7 @@ def main(argv=None) -> None:
     print(f"the maps' goal sets ({POSITION_TOL}, {HEADING_TOL}), post_and_bar's point goal; OMPL AORRTC {args.time_limit:g} s per query, seed {args.seed}; "
           "ratios median / p90 / max")
     print("u / exact: starts with a clear free path; u / best path: blocked starts against the shortest verified path known "
-          "(OMPL's or a version's rollout); least u / lower: against the free-space time (never below 1); "
+          "(OMPL's or a version's verified rollout, of this run or an earlier one); least u / lower: against the free-space time (never below 1); "
           "u = inf: blocked starts with a known path; u > own path: blocked starts whose u exceeds the version's own "
           "verified rollout by more than 0.5% (u is too high there)\n")
     print("| scenario | version | grid | solve s | starts clear / blocked | u / exact | u / best path | least u / lower | u = inf | u > own path | no path found |")
@@ -275,7 +289,16 @@ def main(argv=None) -> None:
         own = {v: np.array([np.inf if p is None else verified_time(problem, p["states"], p["controls"], p["times"]) for p in r["paths"]])
                for v, r in results.items()}
         ompl = np.array([np.inf if r["upper"] is None else r["upper"] for r in rows])
-        best = np.minimum(ompl, np.min(list(own.values()), axis=0))
+        # the verified rollouts of the versions run before, from the cache: a path once verified
+        # bounds the time from its start whichever version drove it
+        earlier = np.array([cache.get(rollout_key(name, s), {}).get("upper", np.inf) for s in starts])
+        rollouts = np.minimum(earlier, np.min(list(own.values()), axis=0))
+        for s, t in zip(starts, rollouts):
+            if np.isfinite(t):
+                cache[rollout_key(name, s)] = {"start": s.tolist(), "upper": float(t)}
+        with atomic_write(args.truth_cache) as f:
+            f.write(json.dumps(cache).encode())
+        best = np.minimum(ompl, rollouts)
         blocked = ~np.array([r["clear"] for r in rows])
         notes.append(f"{name}: a rollout beat OMPL's path at {int((blocked & (best < ompl)).sum())} of {int(blocked.sum())} blocked starts")
         u = np.array(results["this"]["u"])
@@ -283,7 +306,7 @@ def main(argv=None) -> None:
             ratio = u / best
         for n in worst_starts(ratio, blocked & np.isfinite(best) & np.isfinite(u)):
             notes.append(f"  u / best path {ratio[n]:.3f} at ({', '.join(f'{v:.4f}' for v in starts[n])}): u {u[n]:.4f}, "
-                         f"OMPL {ompl[n]:.4f}, this version's rollout {own['this'][n]:.4f}")
+                         f"OMPL {ompl[n]:.4f}, this version's rollout {own['this'][n]:.4f}, the shortest earlier rollout {earlier[n]:.4f}")
         for version, result in results.items():
             print(row(name, version, result, rows, best, own[version]), flush=True)
     print()

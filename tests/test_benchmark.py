@@ -119,7 +119,8 @@ def test_probe_critic_script_runs_tiny():
 @pytest.mark.slow
 def test_truth_script_runs_tiny_and_checks_its_rollouts(tmp_path):
     """bench_truth on one scene in its quick mode: a row per version on the quick grid, OMPL's
-    answers cached per start, the rollouts set against OMPL's paths; a bad option is a usage
+    answers and the shortest verified rollouts cached per start, the rollouts set against OMPL's
+    paths, and a later run's best path bounded by the cached rollouts; a bad option is a usage
     error."""
     import subprocess
     import sys
@@ -135,7 +136,19 @@ def test_truth_script_runs_tiny_and_checks_its_rollouts(tmp_path):
     assert len(rows) == 2 and rows[0].split("|")[3].strip() == "81x81x48"
     assert "post_and_bar: a rollout beat OMPL's path at" in out
     cache = json.loads((tmp_path / "cache.json").read_text())
-    assert len(cache) == 5  # --quick's random starts (post_and_bar has no named ones)
+    queries = {k: v for k, v in cache.items() if json.loads(k)[2:3] != ["rollout"]}
+    rollouts = {k: v for k, v in cache.items() if json.loads(k)[2:3] == ["rollout"]}
+    assert len(queries) == 5  # --quick's random starts (post_and_bar has no named ones)
+    assert rollouts and all(v["upper"] > 0 for v in rollouts.values())
+    # a cached rollout far shorter than any path bounds a later run's best path: its ratio shows it
+    blocked = [v["start"] for v in queries.values() if not v["clear"]]
+    assert blocked  # the quick starts' free paths are mostly blocked by the post and the bar
+    key = json.dumps(["post_and_bar", [round(float(v), 12) for v in blocked[0]], "rollout"])
+    cache[key] = {"start": blocked[0], "upper": 1e-3}
+    (tmp_path / "cache.json").write_text(json.dumps(cache))
+    again = subprocess.run(args[:7] + args[9:11], capture_output=True, text=True, timeout=600, check=True, cwd=tmp_path).stdout
+    row = next(line for line in again.splitlines() if line.startswith("| post_and_bar | this |"))
+    assert float(row.split("|")[7].split("/")[-1]) > 100  # the max of u / best path: u over 1e-3
     bad = subprocess.run(args[:-1] + ["tau_cells"], capture_output=True, text=True, timeout=60, cwd=tmp_path)
     assert bad.returncode != 0 and "--option must be NAME=VALUE" in bad.stderr
 
