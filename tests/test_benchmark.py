@@ -136,15 +136,19 @@ def test_truth_script_runs_tiny_and_checks_its_rollouts(tmp_path):
     assert len(rows) == 2 and rows[0].split("|")[3].strip() == "81x81x48"
     assert "post_and_bar: a rollout beat OMPL's path at" in out
     cache = json.loads((tmp_path / "cache.json").read_text())
-    queries = {k: v for k, v in cache.items() if json.loads(k)[2:3] != ["rollout"]}
-    rollouts = {k: v for k, v in cache.items() if json.loads(k)[2:3] == ["rollout"]}
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("bench_truth", script)
+    bench_truth = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench_truth)
+    queries = {k: v for k, v in cache.items() if not bench_truth.is_rollout_key(k)}
+    rollouts = {k: v for k, v in cache.items() if bench_truth.is_rollout_key(k)}
     assert len(queries) == 5  # --quick's random starts (post_and_bar has no named ones)
     assert rollouts and all(v["upper"] > 0 for v in rollouts.values())
     # a cached rollout far shorter than any path bounds a later run's best path: its ratio shows it
     blocked = [v["start"] for v in queries.values() if not v["clear"]]
     assert blocked  # the quick starts' free paths are mostly blocked by the post and the bar
-    key = json.dumps(["post_and_bar", [round(float(v), 12) for v in blocked[0]], "rollout"])
-    cache[key] = {"start": blocked[0], "upper": 1e-3}
+    cache[bench_truth.rollout_key("post_and_bar", blocked[0])] = {"start": blocked[0], "upper": 1e-3}
     (tmp_path / "cache.json").write_text(json.dumps(cache))
     again = subprocess.run(args[:7] + args[9:11], capture_output=True, text=True, timeout=600, check=True, cwd=tmp_path).stdout
     row = next(line for line in again.splitlines() if line.startswith("| post_and_bar | this |"))
