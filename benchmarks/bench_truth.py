@@ -117,14 +117,19 @@ def scenario_problem(name: str) -> tuple[Problem, np.ndarray, tuple]:
     return Problem(Car(), workspace, Goal(*spec["goal"])), np.zeros((0, 3)), tuple(spec["box"])
 
 
+def _start(start) -> list[float]:
+    """A start as the cache's keys write it."""
+    return [round(float(v), 12) for v in start]
+
+
 def truth_key(name: str, start, time_limit: float, seed: int) -> str:
     """The cache's key of one OMPL query."""
-    return json.dumps([name, [round(float(v), 12) for v in start], time_limit, seed])
+    return json.dumps([name, _start(start), time_limit, seed])
 
 
 def rollout_key(name: str, start) -> str:
     """The cache's key of the shortest verified rollout from a start, of any version run so far."""
-    return json.dumps([name, [round(float(v), 12) for v in start], "rollout"])
+    return json.dumps([name, _start(start), "rollout"])
 
 
 def is_rollout_key(key: str) -> bool:
