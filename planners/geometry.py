@@ -24,7 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 import shapely
-from numba import njit, prange
+from numba import njit, prange, types
+from numba.extending import overload
 
 # Closer than this counts as contact: a motion that grazes an obstacle within a micrometre is
 # treated as touching it (and conservative advancement cannot reach zero clearance).
@@ -193,6 +194,40 @@ def clearance(x, y, theta, bounds, edges, footprint, radius):
     if best <= 0.0:
         return best
     return _obstacle_clearance(x, y, c, s, best, edges, footprint, radius)
+
+
+@njit(cache=True)
+def paths_clear(ax, ay, gx, gy, length, bounds, edges, reach):
+    """Whether every path of the rear axle from ``(ax, ay)`` to ``(gx, gy)`` no longer than
+    ``length``, at any headings, is proven collision-free without following it: the rear axle
+    stays in the ellipse ``|P - A| + |P - G| <= length`` and the footprint within ``reach`` of
+    it. The ellipse, widened by ``reach``, must lie inside the walls, and the disc about its
+    centre through its vertices, widened likewise, must meet no obstacle edge and start outside
+    the obstacles; each with a margin of a few ``CONTACT`` (so that no exact check of such a
+    path can find one). ``False`` says nothing."""
+    cx, cy = 0.5 * (ax + gx), 0.5 * (ay + gy)
+    a = 0.5 * length
+    focal = 0.5 * math.hypot(gx - ax, gy - ay)
+    if a < focal:
+        return False  # no path is that short
+    margin = reach + 4.0 * CONTACT
+    # the ellipse's half-widths along x and y: its support along the axes
+    b2 = a * a - focal * focal
+    if focal > 0.0:
+        ux, uy = (gx - ax) / (2.0 * focal), (gy - ay) / (2.0 * focal)
+    else:
+        ux, uy = 1.0, 0.0
+    hx = math.sqrt(a * a * ux * ux + b2 * uy * uy)
+    hy = math.sqrt(a * a * uy * uy + b2 * ux * ux)
+    if (cx - hx - margin <= bounds[0] or cx + hx + margin >= bounds[1] or cy - hy - margin <= bounds[2]
+            or cy + hy + margin >= bounds[3]):
+        return False
+    if edges.shape[0] == 0:
+        return True
+    for e in range(edges.shape[0]):
+        if _point_segment(cx, cy, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]) <= a + margin:
+            return False
+    return not _inside_edges(cx, cy, edges)
 
 
 @njit(cache=True)
@@ -391,22 +426,70 @@ def contact_from(x, y, theta, v, w, duration, wall_clear, clear, bounds, edges, 
     # Only the edges that the swept footprint can come near are checked after the first pose:
     # within the largest vertex distance from the turning centre, or the footprint's radius from
     # the centre's straight path. Between poses no edge is crossed (the clearance stays above
-    # CONTACT / 2), so the footprint's distance to those edges is its clearance.
-    near = np.empty(edges.shape[0], np.int64)
+    # CONTACT / 2), so the footprint's distance to those edges is its clearance. Up to
+    # NEAR_BITS edges the set is the bits of an integer, else an array of their indices: an
+    # array allocated per motion checked costs little on one thread, but threads that allocate
+    # at once wait on each other (the expert's batch over 16 envs ran 1.33 times as fast on two
+    # threads as on one).
+    n_edges = edges.shape[0]
+    straight = abs(rate) <= 1e-12
+    ex, ey = x + v * end * c, y + v * end * s
+    if n_edges <= NEAR_BITS:
+        bits = np.uint64(0)
+        for e in range(n_edges):
+            if _edge_is_near(edges, e, straight, x, y, ex, ey, cx, cy, radius, far):
+                bits |= np.uint64(1) << np.uint64(e)
+        if bits == 0:
+            return t_wall
+        return _near_contact(x, y, theta, v, w, rate, end, t_wall, clear, speed, far, edges, bits, n_edges, footprint, W, d)
+    near = np.empty(n_edges, np.int64)
     n_near = 0
-    if abs(rate) <= 1e-12:
-        ex, ey = x + v * end * c, y + v * end * s
-        for e in range(edges.shape[0]):
-            if _segment_segment(x, y, ex, ey, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]) <= radius + 2.0 * CONTACT:
-                near[n_near] = e
-                n_near += 1
-    else:
-        for e in range(edges.shape[0]):
-            if _point_segment(cx, cy, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]) <= far + 2.0 * CONTACT:
-                near[n_near] = e
-                n_near += 1
+    for e in range(n_edges):
+        if _edge_is_near(edges, e, straight, x, y, ex, ey, cx, cy, radius, far):
+            near[n_near] = e
+            n_near += 1
     if n_near == 0:
         return t_wall
+    return _near_contact(x, y, theta, v, w, rate, end, t_wall, clear, speed, far, edges, near, n_near, footprint, W, d)
+
+
+# At most this many obstacle edges are held as the bits of an integer (see contact_from).
+NEAR_BITS = 64
+
+
+@njit(cache=True, inline="always")
+def _edge_is_near(edges, e, straight, x, y, ex, ey, cx, cy, radius, far):
+    """Whether the motion's swept footprint can come near edge ``e`` (see :func:`contact_from`)."""
+    if straight:
+        return _segment_segment(x, y, ex, ey, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]) <= radius + 2.0 * CONTACT
+    return _point_segment(cx, cy, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]) <= far + 2.0 * CONTACT
+
+
+def near_edge(near, n):
+    """Item ``n`` of a set of edges scanned by :func:`contact_from`'s helpers: with ``near`` the
+    bits of an integer, edge ``n`` if its bit is set, else -1 (``n`` runs over every edge);
+    with ``near`` an array of indices, ``near[n]`` (``n`` runs over its first entries)."""
+    if isinstance(near, (int, np.integer)):
+        return n if (int(near) >> n) & 1 else -1
+    return int(near[n])
+
+
+@overload(near_edge, inline="always")
+def _near_edge(near, n):
+    if isinstance(near, types.Integer):
+        def bit(near, n):
+            return n if (near >> np.uint64(n)) & np.uint64(1) else -1
+        return bit
+
+    def index(near, n):
+        return near[n]
+    return index
+
+
+@njit(cache=True)
+def _near_contact(x, y, theta, v, w, rate, end, t_wall, clear, speed, far, edges, near, n_near, footprint, W, d):
+    """:func:`contact_from`'s search against the edges ``near`` (see :func:`near_edge`; ``n_near``
+    items) once the motion may reach them."""
     # Conservative advancement while it settles the motion in a few steps (far from obstacles,
     # the usual case), then the closed form from where it got to (a motion that grazes an
     # obstacle would otherwise take steps ever shorter as it nears it), where it is well
@@ -430,7 +513,7 @@ def contact_from(x, y, theta, v, w, duration, wall_clear, clear, bounds, edges, 
 @njit(cache=True)
 def _advance(x, y, theta, v, w, t, clear, speed, end, edges, near, n_near, footprint, W, d, steps):
     """Up to ``steps`` steps of conservative advancement from time ``t`` with clearance
-    ``clear`` (to the edges ``near[:n_near]``): ``(t, clear, settled)``, settled where the
+    ``clear`` (to the edges ``near``, see :func:`near_edge`): ``(t, clear, settled)``, settled where the
     clearance fell to ``CONTACT`` (at ``t``) or the motion reached ``end`` clear of them. Between
     the poses it visits the clearance stays above ``CONTACT / 2``: no point moves faster than
     ``speed``."""
@@ -447,7 +530,7 @@ def _advance(x, y, theta, v, w, t, clear, speed, end, edges, near, n_near, footp
 
 @njit(cache=True)
 def _edges_distance(x, y, c, s, edges, near, n_near, footprint):
-    """The footprint's distance to the edges ``near[:n_near]`` (outside every obstacle), placed
+    """The footprint's distance to the edges ``near`` (see :func:`near_edge`; outside every obstacle), placed
     at ``(x, y)`` turned by ``(c, s)``."""
     m = footprint.shape[0]
     best = np.inf
@@ -457,14 +540,16 @@ def _edges_distance(x, y, c, s, edges, near, n_near, footprint):
         bx = x + c * footprint[q, 0] - s * footprint[q, 1]
         by = y + s * footprint[q, 0] + c * footprint[q, 1]
         for n in range(n_near):
-            e = near[n]
+            e = near_edge(near, n)
+            if e < 0:
+                continue
             best = min(best, _segment_segment(ax, ay, bx, by, edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]))
     return best
 
 
 @njit(cache=True)
 def _edges_contact(x, y, theta, v, rate, end, edges, near, n_near, footprint, d):
-    """The first time in ``[0, end]`` at which the footprint, clear of the edges ``near[:n_near]``
+    """The first time in ``[0, end]`` at which the footprint, clear of the edges ``near`` (see :func:`near_edge`)
     at ``(x, y, theta)`` and moving at speed ``v`` and turning rate ``rate``, comes within
     ``CONTACT`` of them, or ``inf``. From a clear pose the distance first falls to ``CONTACT``
     where a footprint vertex meets an edge inflated by ``CONTACT`` (its two offset lines, or the
@@ -484,7 +569,9 @@ def _edges_contact(x, y, theta, v, rate, end, edges, near, n_near, footprint, d)
         qx = x + c * footprint[q - 1, 0] - s * footprint[q - 1, 1]
         qy = y + s * footprint[q - 1, 0] + c * footprint[q - 1, 1]
         for n in range(n_near):
-            e = near[n]
+            e = near_edge(near, n)
+            if e < 0:
+                continue
             ax, ay, bx, by = edges[e, 0], edges[e, 1], edges[e, 2], edges[e, 3]
             # the vertex against the edge; the edge's ends against the footprint edge, in the
             # body's frame (where they move the other way)

@@ -807,6 +807,73 @@ def test_free_space_path_checks_in_the_parking_slot_agree_with_shapely():
     assert clear >= 15 and blocked >= 15, (clear, blocked)
 
 
+@pytest.mark.parametrize("scene", ["free", "obstacles"])
+def test_paths_proven_clear_are_clear_all_along_by_shapely(scene):
+    """``paths_clear`` proves a pose's free-space paths clear without following them (their rear
+    axle stays in an ellipse about its ends, the footprint within ``reach`` of it): wherever it
+    does, every shortest path, sampled every 0.4 ms of driving, keeps shapely's footprint off
+    the walls and the obstacles; and it proves some, but not all, of the paths that shapely
+    finds clear (a bound, not the check)."""
+    from hjenv.maps import load_map
+    from planners.geometry import paths_clear
+
+    sc = load_map(scene)
+    car = Car()
+    problem = Problem(car, sc.workspace(), Goal(*sc.goals[0]))
+    bounds, edges, footprint, radius, W, d, reach = problem.geometry.motion_args
+    x0, x1, y0, y1 = problem.workspace.bounds
+    walls = shapely.Polygon([(x0 - 1, y0 - 1), (x1 + 1, y0 - 1), (x1 + 1, y1 + 1), (x0 - 1, y1 + 1)], [[(x0, y0), (x1, y0), (x1, y1), (x0, y1)]])
+    things = shapely.union_all([walls, problem.workspace.obstacle_union])
+    rng = np.random.default_rng(11)
+    proven = clear_unproven = 0
+    for _ in range(400):
+        s, g = rng.uniform([x0, y0, -np.pi], [x1, y1, np.pi], (2, 3))
+        g[:2] = s[:2] + rng.uniform(-0.3, 0.3, 2)
+        if not (problem.admissible(*s) and problem.admissible(*g)):
+            continue
+        length = free_space_time(car, s, g)  # the rear axle's path length at unit speed
+        rear = lambda q: (q[0] - car.d * np.cos(q[2]), q[1] - car.d * np.sin(q[2]))
+        ok = paths_clear(*rear(s), *rear(g), length + 1e-9, bounds, edges, reach)
+        gap = min(shapely.distance(car.polygons_at(*states.T), things).min() for states in _shortest_paths_states(car, s, g, 4e-4))
+        if ok:
+            proven += 1
+            assert gap > 0.0, (s, g, gap)
+        elif gap > 0.0:
+            clear_unproven += 1
+    assert proven >= 20 and clear_unproven >= 5, (proven, clear_unproven)
+
+
+def test_motions_near_many_edged_obstacles_touch_where_shapely_says():
+    """Past ``NEAR_BITS`` edges the edges a motion can reach are kept in an array rather than the
+    bits of an integer: a round post of 128 edges, against shapely's distance sampled along
+    each motion every 0.1 ms."""
+    from planners.geometry import CONTACT, NEAR_BITS
+
+    car = Car()
+    post = shapely.Point(0.0, 0.0).buffer(0.1, quad_segs=32)
+    problem = Problem(car, Workspace(obstacles=(tuple(post.exterior.coords)[:-1],)), Goal(-0.8, -0.8, 0.0))
+    assert problem.geometry.edges.shape[0] > NEAR_BITS
+    rng = np.random.default_rng(2)
+    hits = misses = 0
+    for _ in range(200):
+        s = np.array([*rng.uniform(-0.4, 0.4, 2), rng.uniform(-np.pi, np.pi)])
+        if not problem.admissible(*s):
+            continue
+        control = np.array([rng.choice([-1.0, 1.0]), rng.choice([-1.0, 0.0, 1.0])])
+        ours = float(problem.first_contact(s, control, 0.2))
+        fine = car.flow(s, control, np.linspace(0.0, 0.2, 2001))
+        gaps = shapely.distance(car.polygons_at(*fine.T), problem.workspace.obstacle_union)
+        if np.isfinite(ours):
+            hits += 1
+            # the first sample within CONTACT lies at most a sample after the contact found
+            first = np.linspace(0.0, 0.2, 2001)[np.argmax(gaps <= CONTACT)] if (gaps <= CONTACT).any() else np.inf
+            assert gaps.min() <= 1e-4 and ours <= first + 1e-9, (s, control, ours, first)
+        else:
+            misses += 1
+            assert gaps.min() > 0.0, (s, control, gaps.min())
+    assert hits >= 20 and misses >= 20, (hits, misses)
+
+
 def _placed(body, poses):
     """The body-frame polygon ``body`` placed at each pose ``(x, y, theta)``."""
     b = np.asarray(body.exterior.coords)
