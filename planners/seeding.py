@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from .geometry import collides, first_contact, flow_pose
+from .geometry import collides, first_contact, flow_pose, paths_clear
 from .goal import in_goal_set
 from .reeds_shepp import (DUBINS_WORDS, N_CANDIDATES, RS_WORDS, TIE, TRIANGLE_SLACK, dubins_path, free_time_bound, least_open,
                           rear_axle_spread, reeds_shepp_candidate, reeds_shepp_ties, relative_pose, segment_control,
@@ -106,6 +106,17 @@ def _word_clear(x, y, theta, word, s0, s1, s2, s3, s4, bounds, edges, footprint,
     return ok
 
 
+@njit(cache=True, inline="always")
+def _proven_clear(x, y, theta, px, py, L, bounds, edges, W, d, reach):
+    """Whether every path from the pose to the relative rear-axle pose ``(px, py)`` (as
+    :func:`planners.reeds_shepp.relative_pose` gives it) of unit-radius length ``L`` is clear
+    by :func:`planners.geometry.paths_clear`: far from walls and obstacles most paths are, and
+    need no exact check."""
+    c, s = math.cos(theta), math.sin(theta)
+    ax, ay = x - d * c, y - d * s
+    return paths_clear(ax, ay, ax + (c * px - s * py) / W, ay + (s * px + c * py) / W, (L + 1e-9) / W, bounds, edges, reach)
+
+
 @njit(cache=True)
 def shortest_clear(x, y, theta, px, py, phi, L, winner, word, s0, s1, s2, s3, s4, ties, bounds, edges, footprint, radius, W, d,
                    reach):
@@ -114,6 +125,8 @@ def shortest_clear(x, y, theta, px, py, phi, L, winner, word, s0, s1, s2, s3, s4
     length ``L``, winning candidate, its word and segments, the tie bits): the winner's path
     (``winner`` returned), else each other candidate as short (a mirror image, say, may be clear
     where it is not; the first clear one's index returned); -1 where none is."""
+    if _proven_clear(x, y, theta, px, py, L, bounds, edges, W, d, reach):
+        return winner  # the winner's exact check would find it clear
     if _word_clear(x, y, theta, word, s0, s1, s2, s3, s4, bounds, edges, footprint, radius, W, d, reach):
         return winner
     for index in range(N_CANDIDATES):
@@ -149,6 +162,8 @@ def free_path_time(x, y, theta, gx, gy, gtheta, dubins, horizon, bounds, edges, 
     time = L / W
     if not time <= horizon:
         return time, False
+    if _proven_clear(x, y, theta, px, py, L, bounds, edges, W, d, reach):
+        return time, True
     ok, x, y, theta = _segment_clear(x, y, theta, l0, s0, bounds, edges, footprint, radius, W, d, reach)
     if ok:
         ok, x, y, theta = _segment_clear(x, y, theta, l1, s1, bounds, edges, footprint, radius, W, d, reach)
