@@ -174,7 +174,11 @@ def handover_target(x, y, theta, goal, targets, offsets, between, handover, floo
     c, s = math.cos(theta), math.sin(theta)
     if free_time_bound(x, y, c, s, theta, goal[0], goal[1], goal[2], W, d) - offsets.max() > handover:
         return -1, np.inf, False
-    t_centre = free_time(x, y, theta, goal[0], goal[1], goal[2], dubins, W, d)
+    if dubins:
+        t_centre = free_time(x, y, theta, goal[0], goal[1], goal[2], dubins, W, d)
+    else:  # (a time beyond the limit is not worked out: inf)
+        px, py, phi = relative_pose(x, y, theta, goal[0], goal[1], goal[2], W, d)
+        t_centre = reeds_shepp_ties(px, py, phi, (handover + offsets.max()) * W * (1.0 + 1e-12) + 1e-9)[0] / W
     if t_centre - offsets.max() > handover:
         return -1, np.inf, False
     key = np.empty(m)
@@ -200,16 +204,18 @@ def handover_target(x, y, theta, goal, targets, offsets, between, handover, floo
                 t = free_time(x, y, theta, targets[best, 0], targets[best, 1], targets[best, 2], dubins, W, d)
             else:
                 px, py, phi = relative_pose(x, y, theta, targets[best, 0], targets[best, 1], targets[best, 2], W, d)
-                L, winners[best], word, s0, s1, s2, s3, s4, ties[best] = reeds_shepp_ties(px, py, phi, np.inf)
+                # nothing beyond the hand-over is wanted (the search then spares most formulas)
+                L, winners[best], word, s0, s1, s2, s3, s4, ties[best] = reeds_shepp_ties(px, py, phi, handover * W * (1.0 + 1e-12) + 1e-9)
                 found[best, 0], found[best, 1], found[best, 2], found[best, 3] = px, py, phi, L
                 found[best, 4], found[best, 5], found[best, 6], found[best, 7], found[best, 8], found[best, 9] = word, s0, s1, s2, s3, s4
                 t = L / W
             key[best] = t
             exact[best] = True
             alive[best] = floor <= t <= handover  # below the floor: blocked, as the value says
+            bound = t if t < np.inf else handover  # beyond the hand-over, it bounds the time
             for k in range(m):
                 if alive[k] and not exact[k]:
-                    key[k] = max(key[k], t - between[best, k] - 1e-9)  # the slack: the formulas' rounding
+                    key[k] = max(key[k], bound - between[best, k] - 1e-9)  # the slack: the formulas' rounding
                     alive[k] = key[k] <= handover
             continue
         if dubins:

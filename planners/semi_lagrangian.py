@@ -46,7 +46,7 @@ from .geometry import CONTACT, contact_from, flow_pose, inward_offsets, obstacle
 from .grid import Grid
 from .interpolation import BIG, REACHABLE
 from .reeds_shepp import (N_CANDIDATES, TRIANGLE_SLACK, free_time_bound, least_open, rear_axle_spread, reeds_shepp_least,
-                          reeds_shepp_search, relative_pose, target_distances, tighten)
+                          reeds_shepp_ties, relative_pose, target_distances, tighten)
 from .seeding import SET_RING, SET_SHRINK
 
 MIN_ADMISSIBLE_WEIGHT = 0.5  # feet next to walls, see _interpolate_admissible
@@ -619,11 +619,13 @@ def _time_to_targets(x, y, theta, targets, between, W, d, cutoff):
             break
         done[q] = True
         px, py, phi = relative_pose(x, y, theta, targets[q, 0], targets[q, 1], targets[q, 2], W, d)
-        L, index, _, _, _, _, _, _ = reeds_shepp_search(px, py, phi)
+        # nothing longer than the cutoff is needed (the search then spares most formulas), and
+        # where the time is longer the cutoff bounds it
+        L, index, _, _, _, _, _, _, _ = reeds_shepp_ties(px, py, phi, cutoff * W * (1.0 + 1e-12) + 1e-9)
         t = L / W
         if t < best or (t == best and q < target):
             best, target, which = t, q, index
-        tighten(low, done, between, q, t)
+        tighten(low, done, between, q, t if t < np.inf else cutoff)
     if best > cutoff:
         return np.inf, -1, -1
     return best, target, which
