@@ -370,22 +370,40 @@ def inward_offsets(footprint: np.ndarray) -> np.ndarray:
     return np.ascontiguousarray((before + after) / (1.0 + np.sum(before * after, axis=1))[:, None])
 
 
+@njit(cache=True, inline="always")
+def _shrunk(footprint, offsets, delta, out):
+    """``out = footprint + delta * offsets`` (see :func:`inward_offsets`), in place."""
+    for q in range(footprint.shape[0]):
+        out[q, 0] = footprint[q, 0] + delta * offsets[q, 0]
+        out[q, 1] = footprint[q, 1] + delta * offsets[q, 1]
+
+
+@njit(cache=True, inline="always")
+def _keeps_clear(x, y, c, s, bounds, edges, footprint, radius, margin):
+    """Whether the footprint at ``(x, y)`` turned by ``(c, s)`` keeps more than ``margin`` clear
+    of the walls and the obstacles. Only that is asked, so the obstacles' distance starts from
+    twice the margin: the edges farther than that from the footprint are passed over."""
+    best = min(wall_clearance(x, y, c, s, bounds, footprint), 2.0 * margin)
+    return best > margin and _obstacle_clearance(x, y, c, s, best, edges, footprint, radius) > margin
+
+
 @njit(cache=True)
 def penetration(x, y, theta, bounds, edges, footprint, offsets, radius, limit, margin):
     """The least ``delta`` (to within ``margin / 4``) by which the footprint at ``(x, y, theta)``
     must shrink (:func:`inward_offsets`) to keep ``margin`` clear of walls and obstacles: 0 where
     it already does, ``-1`` where even ``limit`` does not."""
     c, s = math.cos(theta), math.sin(theta)
-    if min(wall_clearance(x, y, c, s, bounds, footprint), obstacle_clearance(x, y, c, s, edges, footprint, radius)) > margin:
+    if _keeps_clear(x, y, c, s, bounds, edges, footprint, radius, margin):
         return 0.0
     lo, hi = 0.0, limit
-    fp = footprint + hi * offsets
-    if min(wall_clearance(x, y, c, s, bounds, fp), obstacle_clearance(x, y, c, s, edges, fp, radius)) <= margin:
+    fp = np.empty_like(footprint)  # one array for every shrink tried (see contact_from on allocating)
+    _shrunk(footprint, offsets, hi, fp)
+    if not _keeps_clear(x, y, c, s, bounds, edges, fp, radius, margin):
         return -1.0
     while hi - lo > 0.25 * margin:
         mid = 0.5 * (lo + hi)
-        fp = footprint + mid * offsets
-        if min(wall_clearance(x, y, c, s, bounds, fp), obstacle_clearance(x, y, c, s, edges, fp, radius)) > margin:
+        _shrunk(footprint, offsets, mid, fp)
+        if _keeps_clear(x, y, c, s, bounds, edges, fp, radius, margin):
             hi = mid
         else:
             lo = mid
