@@ -83,3 +83,13 @@ def interior_starts(rng, n, car, goal=GOAL, clearance=0.08, min_time=0.3):
         if np.abs(corners).max() < 1.0 - clearance:
             out.append(s)
     return np.array(out)
+
+
+def solid(workspace):
+    """The walls (a frame round the workspace's bounds) and the obstacles, as one shapely
+    geometry: what a footprint placed by shapely must stay off."""
+    import shapely
+
+    x0, x1, y0, y1 = workspace.bounds
+    walls = shapely.Polygon([(x0 - 1, y0 - 1), (x1 + 1, y0 - 1), (x1 + 1, y1 + 1), (x0 - 1, y1 + 1)], [[(x0, y0), (x1, y0), (x1, y1), (x0, y1)]])
+    return shapely.union_all([walls, workspace.obstacle_union])

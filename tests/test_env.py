@@ -11,6 +11,8 @@ from hypothesis import strategies as st
 import hjenv
 from hjenv.physics import CollisionWorld
 
+from conftest import solid
+
 # Small grids keep first-use solves short; the registered defaults are finer.
 SMALL = {"grid_shape": (61, 61, 48)}
 
@@ -86,9 +88,7 @@ def test_steps_collide_exactly_when_the_motion_does(env):
     e = env.unwrapped
     rng = np.random.default_rng(2)
     world = CollisionWorld(e.car, e.map.workspace())
-    x0, x1, y0, y1 = e.workspace.bounds
-    walls = shapely.Polygon([(x0 - 1, y0 - 1), (x1 + 1, y0 - 1), (x1 + 1, y1 + 1), (x0 - 1, y1 + 1)], [[(x0, y0), (x1, y0), (x1, y1), (x0, y1)]])
-    things = shapely.union_all([walls, e.workspace.obstacle_union])
+    things = solid(e.workspace)
     hits = 0
     for n in range(50):
         env.reset(seed=n)
