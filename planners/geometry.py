@@ -447,8 +447,8 @@ def contact_from(x, y, theta, v, w, duration, wall_clear, clear, bounds, edges, 
     # CONTACT / 2), so the footprint's distance to those edges is its clearance. Up to
     # NEAR_BITS edges the set is the bits of an integer, else an array of their indices: an
     # array allocated per motion checked costs little on one thread, but threads that allocate
-    # at once wait on each other (the expert's batch over 16 envs ran 1.33 times as fast on two
-    # threads as on one).
+    # at once wait on each other (replayed, the narrow spot's 16-env expert batches ran 1.33
+    # times as fast on two threads as on one with the array, 1.7 times with the bits).
     n_edges = edges.shape[0]
     straight = abs(rate) <= 1e-12
     ex, ey = x + v * end * c, y + v * end * s

@@ -33,8 +33,8 @@ from numba import njit, prange
 from .geometry import CONTACT, collides, contact_from, flow_pose, obstacle_clearance, wall_clearance
 from .goal import in_goal_set
 from .interpolation import REACHABLE, least_corner
-from .reeds_shepp import (DUBINS_WORDS, RS_WORDS, dubins_path, free_time, free_time_bound, reeds_shepp_best, reeds_shepp_ties,
-                          relative_pose, segment_control)
+from .reeds_shepp import (DUBINS_WORDS, RS_WORDS, dubins_path, free_time, free_time_bound, length_limit, reeds_shepp_best,
+                          reeds_shepp_ties, relative_pose, segment_control)
 from .seeding import free_path_time, reach_limits, shortest_clear
 from .time_to_go import value_at
 from .value_function import LOOKAHEAD_STEPS  # the same horizons as ValueFunction.lookahead_values
@@ -178,7 +178,7 @@ def handover_target(x, y, theta, goal, targets, offsets, between, handover, floo
         t_centre = free_time(x, y, theta, goal[0], goal[1], goal[2], dubins, W, d)
     else:  # (a time beyond the limit is not worked out: inf)
         px, py, phi = relative_pose(x, y, theta, goal[0], goal[1], goal[2], W, d)
-        t_centre = reeds_shepp_ties(px, py, phi, (handover + offsets.max()) * W * (1.0 + 1e-12) + 1e-9)[0] / W
+        t_centre = reeds_shepp_ties(px, py, phi, length_limit(handover + offsets.max(), W))[0] / W
     if t_centre - offsets.max() > handover:
         return -1, np.inf, False
     key = np.empty(m)
@@ -205,7 +205,7 @@ def handover_target(x, y, theta, goal, targets, offsets, between, handover, floo
             else:
                 px, py, phi = relative_pose(x, y, theta, targets[best, 0], targets[best, 1], targets[best, 2], W, d)
                 # nothing beyond the hand-over is wanted (the search then spares most formulas)
-                L, winners[best], word, s0, s1, s2, s3, s4, ties[best] = reeds_shepp_ties(px, py, phi, handover * W * (1.0 + 1e-12) + 1e-9)
+                L, winners[best], word, s0, s1, s2, s3, s4, ties[best] = reeds_shepp_ties(px, py, phi, length_limit(handover, W))
                 found[best, 0], found[best, 1], found[best, 2], found[best, 3] = px, py, phi, L
                 found[best, 4], found[best, 5], found[best, 6], found[best, 7], found[best, 8], found[best, 9] = word, s0, s1, s2, s3, s4
                 t = L / W

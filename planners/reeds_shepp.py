@@ -299,6 +299,14 @@ def reeds_shepp_ties(x, y, phi, limit):
     return best, index, word, b0, b1, b2, b3, b4, ties
 
 
+@njit(cache=True, inline="always")
+def length_limit(time, W):
+    """The ``limit`` of :func:`reeds_shepp_ties` that keeps every path of at most ``time`` at
+    turning rate ``W`` (with room for the formulas' rounding): a search that needs nothing longer
+    spares most formulas."""
+    return time * W * (1.0 + 1e-12) + 1e-9
+
+
 @njit(cache=True)
 def reeds_shepp_best(x, y, phi):
     """Shortest unit-radius Reeds-Shepp path from the origin heading 0 to ``(x, y, phi)``:

@@ -45,8 +45,8 @@ from numba import njit, prange
 from .geometry import CONTACT, contact_from, flow_pose, inward_offsets, obstacle_clearance, penetration, wall_clearance
 from .grid import Grid
 from .interpolation import BIG, REACHABLE
-from .reeds_shepp import (N_CANDIDATES, TRIANGLE_SLACK, free_time_bound, least_open, rear_axle_spread, reeds_shepp_least,
-                          reeds_shepp_ties, relative_pose, target_distances, tighten)
+from .reeds_shepp import (N_CANDIDATES, TRIANGLE_SLACK, free_time_bound, least_open, length_limit, rear_axle_spread,
+                          reeds_shepp_least, reeds_shepp_ties, relative_pose, target_distances, tighten)
 from .seeding import SET_RING, SET_SHRINK
 
 MIN_ADMISSIBLE_WEIGHT = 0.5  # feet next to walls, see _interpolate_admissible
@@ -621,7 +621,7 @@ def _time_to_targets(x, y, theta, targets, between, W, d, cutoff):
         px, py, phi = relative_pose(x, y, theta, targets[q, 0], targets[q, 1], targets[q, 2], W, d)
         # nothing longer than the cutoff is needed (the search then spares most formulas), and
         # where the time is longer the cutoff bounds it
-        L, index, _, _, _, _, _, _, _ = reeds_shepp_ties(px, py, phi, cutoff * W * (1.0 + 1e-12) + 1e-9)
+        L, index, _, _, _, _, _, _, _ = reeds_shepp_ties(px, py, phi, length_limit(cutoff, W))
         t = L / W
         if t < best or (t == best and q < target):
             best, target, which = t, q, index
