@@ -860,7 +860,7 @@ def test_motions_near_many_edged_obstacles_touch_where_shapely_says():
         gaps = shapely.distance(car.polygons_at(*fine.T), problem.workspace.obstacle_union)
         if np.isfinite(ours):
             hits += 1
-            # the first sample within CONTACT lies at most a sample after the contact found
+            # shapely comes within 0.1 mm, and no sample lies within CONTACT before the contact found
             first = np.linspace(0.0, 0.2, 2001)[np.argmax(gaps <= CONTACT)] if (gaps <= CONTACT).any() else np.inf
             assert gaps.min() <= 1e-4 and ours <= first + 1e-9, (s, control, ours, first)
         else:
