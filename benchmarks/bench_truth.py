@@ -25,12 +25,16 @@ same OMPL paths, in a fresh process, row beside row. OMPL's answers are kept in 
 best OMPL path is the shortest of every query kept for it, so a run with a longer
 ``--time-limit`` tightens the bounds of every later run. The shortest verified rollout from each
 start, of every version run so far, is kept there too: a table does not depend on which
-checkouts ran beside each other.
+checkouts ran beside each other. The shortest verified path known from each blocked start is kept
+in the repository, as the car's controls (``benchmarks/best_paths.json``, ``--paths``), and
+verified again before each use, so that every machine's table sets u against the same paths;
+``--save-paths`` writes the shortest of this run's, the cache's and the kept ones there.
 
     python benchmarks/bench_truth.py                      # every built-in map and post_and_bar, 50 random starts
     python benchmarks/bench_truth.py --quick              # small grids, few starts, short queries
     python benchmarks/bench_truth.py --scenarios parallel_parking --against ../main-before
     python benchmarks/bench_truth.py --scenarios narrow_spot --option factor_horizon=0.6 --against .   # a solve option
+    python benchmarks/bench_truth.py --time-limit 10 --save-paths   # longer queries, their paths kept
 """
 
 from __future__ import annotations
@@ -52,9 +56,11 @@ import numpy as np
 from hjenv.maps import builtin_maps
 from planners import Car, Goal, Problem, Workspace, free_space_path, free_space_time
 from planners.atomic import atomic_write
-from planners.truth import best_path, verified_time
+from planners.truth import best_path, control_rows, verified_rows_time, verified_time
 
 POSITION_TOL, HEADING_TOL = 0.02, 0.1
+PATHS = Path(__file__).with_name("best_paths.json")
+PATHS_FORMAT = 1
 
 
 def dense_goal_samples(goal: Goal, n_angle: int = 64, n_radius: int = 5, n_heading: int = 21) -> np.ndarray:
@@ -136,6 +142,49 @@ def is_rollout_key(key: str) -> bool:
     return json.loads(key)[2:3] == ["rollout"]
 
 
+def load_paths(path: Path) -> list[dict]:
+    """The kept shortest paths (``--paths``): entries ``{"scene", "start", "source", "rows"}``."""
+    if not path.exists():
+        return []
+    data = json.loads(path.read_text())
+    if data.get("format") != PATHS_FORMAT:
+        raise SystemExit(f"{path}: format {data.get('format')!r}, this script reads format {PATHS_FORMAT}")
+    return data["paths"]
+
+
+def kept_times(problem: Problem, name: str, paths: list[dict]) -> dict[str, tuple[float, dict]]:
+    """The scene's kept paths, each verified now (a path is evidence, its stored time is not):
+    per start, the time of the shortest that verifies and its entry. One that does not verify is
+    named on stderr and not used."""
+    out: dict[str, tuple[float, dict]] = {}
+    for entry in paths:
+        if entry["scene"] != name:
+            continue
+        t = verified_rows_time(problem, entry["start"], entry["rows"])
+        if not np.isfinite(t):
+            print(f"warning: the kept {entry['source']} path of {name} from {entry['start']} does not verify: not used", file=sys.stderr)
+            continue
+        key = rollout_key(name, entry["start"])
+        if t < out.get(key, (np.inf,))[0]:
+            out[key] = (t, entry)
+    return out
+
+
+def shortest_verified(problem: Problem, name: str, start, cache: dict, kept: dict) -> dict | None:
+    """The shortest path from ``start`` that verifies now, of the kept one and those in the
+    cache (OMPL's, the rollouts), as a kept entry; ``None`` if none does."""
+    best, best_entry = kept.get(rollout_key(name, start), (np.inf, None))
+    where = json.dumps([name, _start(start)])
+    for key, entry in cache.items():
+        if json.dumps(json.loads(key)[:2]) != where or "rows" not in entry or entry["upper"] is None or entry["upper"] >= best - 1e-12:
+            continue
+        t = verified_rows_time(problem, start, entry["rows"])
+        if t < best - 1e-12:
+            source = "rollout" if is_rollout_key(key) else f"AORRTC {json.loads(key)[2]:g} s, seed {json.loads(key)[3]}"
+            best, best_entry = t, {"scene": name, "start": _start(start), "source": source, "rows": entry["rows"]}
+    return best_entry
+
+
 def truth(name: str, n_random: int, time_limit: float, seed: int, cache: dict, jobs: int = 1) -> list[dict]:
     """Per start: the lower bound, whether its path is clear, and the shortest path OMPL found
     (blocked starts): this run's query, or any other kept in ``cache`` for the same start (a
@@ -154,9 +203,12 @@ def truth(name: str, n_random: int, time_limit: float, seed: int, cache: dict, j
     bounds = [free_space_bound(problem, s, samples) for s in missing]
     blocked = [n for n, (_, clear) in enumerate(bounds) if not clear]
     with ThreadPoolExecutor(jobs) as pool:  # each query runs in a process of its own
-        found = dict(zip(blocked, pool.map(lambda n: best_path(problem, missing[n], time_limit=time_limit, seed=seed).length, blocked)))
+        found = dict(zip(blocked, pool.map(lambda n: best_path(problem, missing[n], time_limit=time_limit, seed=seed), blocked)))
     for n, (s, (low, clear)) in enumerate(zip(missing, bounds)):
-        cache[truth_key(name, s, time_limit, seed)] = {"start": s.tolist(), "lower": low, "clear": bool(clear), "upper": found.get(n)}
+        entry = {"start": s.tolist(), "lower": low, "clear": bool(clear), "upper": None}
+        if n in found and np.isfinite(found[n].length):
+            entry |= {"upper": found[n].length, "rows": found[n].rows.tolist()}
+        cache[truth_key(name, s, time_limit, seed)] = entry
     rows = []
     for s in starts:
         key = truth_key(name, s, time_limit, seed)
@@ -264,12 +316,17 @@ def main(argv=None) -> None:
     parser.add_argument("--option", action="append", default=[], metavar="NAME=VALUE",
                         help="a keyword argument of solve for this checkout (VALUE in JSON), e.g. factor_horizon=0.6; repeatable")
     parser.add_argument("--truth-cache", type=Path, default=Path("runs/truth-cache.json"))
+    parser.add_argument("--paths", type=Path, default=PATHS,
+                        help=f"the kept shortest verified paths, each verified again before use (default {PATHS.relative_to(PATHS.parents[1])})")
+    parser.add_argument("--save-paths", action="store_true",
+                        help="write every blocked start's shortest verified path known (this run's, the cache's, the kept one) to --paths")
     args = parser.parse_args(argv)
     if args.quick:
         args.starts, args.time_limit, args.grid = 5, 1.0, "81x81x48"
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     versions = {"this": here} | ({f"against {args.against}": os.path.abspath(args.against)} if args.against else {})
     cache = json.loads(args.truth_cache.read_text()) if args.truth_cache.exists() else {}
+    paths = load_paths(args.paths)
     print(f"machine: {platform.node()} {platform.machine()} {os.cpu_count()} cores, numba {numba.__version__} "
           f"threads {numba.get_num_threads()}, {time.strftime('%Y-%m-%d %H:%M')}")
     print(f"the maps' goal sets ({POSITION_TOL}, {HEADING_TOL}), post_and_bar's point goal; OMPL AORRTC {args.time_limit:g} s per query, seed {args.seed}; "
@@ -297,15 +354,27 @@ def main(argv=None) -> None:
         # the verified rollouts of the versions run before, from the cache: a path once verified
         # bounds the time from its start whichever version drove it
         earlier = np.array([cache.get(rollout_key(name, s), {}).get("upper", np.inf) for s in starts])
+        for n, s in enumerate(starts):
+            version, t = min(own.items(), key=lambda item: item[1][n])
+            if t[n] < earlier[n]:
+                p = results[version]["paths"][n]
+                cache[rollout_key(name, s)] = {"start": s.tolist(), "upper": float(t[n]), "rows": control_rows(p["controls"], p["times"]).tolist()}
         rollouts = np.minimum(earlier, np.min(list(own.values()), axis=0))
-        for s, t in zip(starts, rollouts):
-            if np.isfinite(t):
-                cache[rollout_key(name, s)] = {"start": s.tolist(), "upper": float(t)}
         with atomic_write(args.truth_cache) as f:
             f.write(json.dumps(cache).encode())
-        best = np.minimum(ompl, rollouts)
+        kept = kept_times(problem, name, paths)
+        reference = np.array([kept.get(rollout_key(name, s), (np.inf,))[0] for s in starts])
+        best = np.minimum(np.minimum(ompl, rollouts), reference)
         blocked = ~np.array([r["clear"] for r in rows])
-        notes.append(f"{name}: a rollout beat OMPL's path at {int((blocked & (best < ompl)).sum())} of {int(blocked.sum())} blocked starts")
+        notes.append(f"{name}: a rollout beat OMPL's path at {int((blocked & (rollouts < ompl - 1e-9)).sum())} of {int(blocked.sum())} blocked starts; "
+                     f"a kept path ({args.paths.name}) is the shortest known at {int((blocked & np.isfinite(reference) & (reference <= np.minimum(ompl, rollouts))).sum())}")
+        if args.save_paths:
+            shortest = {rollout_key(name, s): shortest_verified(problem, name, s, cache, kept) for s in starts[blocked]}
+            paths = [e for e in paths if not (e["scene"] == name and rollout_key(name, e["start"]) in shortest)]
+            paths += [e for e in shortest.values() if e is not None]
+            paths.sort(key=lambda e: (e["scene"], e["start"]))
+            with atomic_write(args.paths) as f:  # a path a line, for readable diffs
+                f.write(("{\"format\": %d, \"paths\": [\n%s\n]}\n" % (PATHS_FORMAT, ",\n".join(json.dumps(e) for e in paths))).encode())
         u = np.array(results["this"]["u"])
         with np.errstate(invalid="ignore", divide="ignore"):
             ratio = u / best

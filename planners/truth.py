@@ -8,7 +8,9 @@ past its time (OMPL's AORRTC can overrun its limit), the found path is simplifie
 checked again every ``check_step`` (1 mm) of OMPL's own interpolation with the footprint.
 Needs the ``ompl`` package (``pip install hjcar[test]``). :func:`verified_time` checks any
 other trajectory (the solver's own rollouts, say) the same way with shapely alone, so that a
-path the planners miss still bounds the time-to-go.
+path the planners miss still bounds the time-to-go. A path kept for later is the car's controls
+as rows ``(v, omega, duration)`` (:func:`control_rows`; OMPL's paths come as such rows too), which
+:func:`verified_rows_time` integrates from the start alone and checks again.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 
+from .exact import flow_rows, free_space_path
 from .geometry import CONTACT, clearance
 from .goal import Goal
 from .problem import Problem
@@ -29,12 +32,17 @@ PLANNERS = ("AORRTC", "BITstar", "RRTstar")
 
 @dataclass(frozen=True)
 class PlannedPath:
-    """A collision-free path found by OMPL: its length (time at unit speed) and centre poses
-    every ``check_step`` of it (``(n, 3)``); ``length = inf`` and no states where none was found."""
+    """A collision-free path found by OMPL: its length (time at unit speed), centre poses every
+    ``check_step`` of it (``(n, 3)``), and the path as the car's controls, rows ``(v, omega,
+    duration)`` from the start: the shortest Reeds-Shepp path between each two of the simplified
+    path's states (where two such paths tie, not always the one OMPL followed, so check them with
+    :func:`verified_rows_time` before use). ``length = inf`` and no states or rows where none
+    was found."""
 
     length: float
     states: np.ndarray
     planner: str
+    rows: np.ndarray
 
 
 def goal_states(goal: Goal, n_ring: int = 32) -> np.ndarray:
@@ -43,7 +51,7 @@ def goal_states(goal: Goal, n_ring: int = 32) -> np.ndarray:
     return goal.samples(n_ring=n_ring, shrink=0.95)
 
 
-def _plan(problem: Problem, start, time_limit: float, planner: str, check_step: float, seed: int | None) -> tuple[float, np.ndarray]:
+def _plan(problem: Problem, start, time_limit: float, planner: str, check_step: float, seed: int | None) -> tuple[float, np.ndarray, np.ndarray]:
     import ompl.base as ob
     import ompl.geometric as og
     import ompl.util as ou
@@ -94,20 +102,23 @@ def _plan(problem: Problem, start, time_limit: float, planner: str, check_step: 
     ss.setPlanner(getattr(og, planner)(si))
     solved = ss.solve(float(time_limit))
     if not solved or not ss.haveExactSolutionPath():
-        return math.inf, np.zeros((0, 3))
+        return math.inf, np.zeros((0, 3)), np.zeros((0, 3))
     ss.simplifySolution(1.0)
     path = ss.getSolutionPath()
     length = float(path.length())
+    waypoints = np.array([centre(path.getState(n)) for n in range(path.getStateCount())])
     path.interpolate(max(2, int(math.ceil(length / check_step)) + 1))
     states = np.array([centre(path.getState(n)) for n in range(path.getStateCount())])
-    return length, states
+    return length, states, waypoints
 
 
-def _worker(queue, problem, start, time_limit, planner, check_step, seed):
+def _worker(conn, problem, start, time_limit, planner, check_step, seed):
     try:
-        queue.put(_plan(problem, start, time_limit, planner, check_step, seed))
+        conn.send(_plan(problem, start, time_limit, planner, check_step, seed))
     except Exception as err:  # reported to the parent, which raises it
-        queue.put(err)
+        conn.send(err)
+    finally:
+        conn.close()
 
 
 def best_path(problem: Problem, start, time_limit: float = 2.0, planner: str = "AORRTC",
@@ -122,23 +133,31 @@ def best_path(problem: Problem, start, time_limit: float = 2.0, planner: str = "
         raise ValueError(f"planner must be one of {PLANNERS}, got {planner!r}")
     ctx = mp.get_context("forkserver")  # a fresh, single-threaded process to fork from
     ctx.set_forkserver_preload(["planners", "ompl.geometric"])
-    queue = ctx.Queue()
-    proc = ctx.Process(target=_worker, args=(queue, problem, np.asarray(start, float), time_limit, planner, check_step, seed))
+    # a pipe, not a queue: a queue's named semaphores, left behind by a killed query, end each
+    # run in resource-tracker warnings
+    receive, send = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_worker, args=(send, problem, np.asarray(start, float), time_limit, planner, check_step, seed))
     proc.start()
+    send.close()  # the query holds its own copy
+    result = (math.inf, np.zeros((0, 3)), np.zeros((0, 3)))
     try:
-        result = queue.get(timeout=2 * time_limit + 10 if kill_after is None else kill_after)
-    except Exception:
-        result = (math.inf, np.zeros((0, 3)))
+        if receive.poll(2 * time_limit + 10 if kill_after is None else kill_after):
+            result = receive.recv()
+    except EOFError:  # the query died without an answer
+        pass
     finally:
+        receive.close()
         if proc.is_alive():
             proc.kill()
         proc.join()
     if isinstance(result, Exception):
         raise result
-    length, states = result
+    length, states, waypoints = result
     if np.isfinite(length) and (problem.collides(states[:, 0], states[:, 1], states[:, 2]).any()):
-        length, states = math.inf, np.zeros((0, 3))
-    return PlannedPath(length=length, states=states, planner=planner)
+        length, states, waypoints = math.inf, np.zeros((0, 3)), np.zeros((0, 3))
+    waypoints = np.concatenate([np.asarray(start, float)[None], waypoints[1:]]) if len(waypoints) else waypoints
+    rows = [free_space_path(problem.car, a, b) for a, b in zip(waypoints[:-1], waypoints[1:])]
+    return PlannedPath(length=length, states=states, planner=planner, rows=merged_rows(np.concatenate(rows) if rows else np.zeros((0, 3))))
 
 
 def verified_time(problem: Problem, states, controls, times, step: float = 0.001) -> float:
@@ -172,3 +191,32 @@ def verified_time(problem: Problem, states, controls, times, step: float = 0.001
     else:
         inside = bool(goal.contains(float(end[0]), float(end[1]), float(end[2])))
     return float(times[-1]) if inside else math.inf
+
+
+def merged_rows(rows) -> np.ndarray:
+    """Control rows ``(v, omega, duration)`` with each run of one control merged into a row."""
+    out: list[list[float]] = []
+    for v, w, h in np.asarray(rows, float).reshape(-1, 3) + 0.0:  # + 0.0: no -0.0 controls
+        if out and out[-1][0] == v and out[-1][1] == w:
+            out[-1][2] += h
+        else:
+            out.append([float(v), float(w), float(h)])
+    return np.array(out, dtype=float).reshape(-1, 3)
+
+
+def control_rows(controls, times) -> np.ndarray:
+    """A trajectory's controls (``controls[n]`` from ``times[n]`` to ``times[n + 1]``) as merged
+    rows ``(v, omega, duration)``."""
+    controls, steps = np.asarray(controls, float).reshape(-1, 2), np.diff(np.asarray(times, float))
+    if len(steps) != len(controls):
+        raise ValueError(f"times must have one entry more than controls, got {len(steps) + 1} and {len(controls)}")
+    return merged_rows(np.column_stack([controls, steps]))
+
+
+def verified_rows_time(problem: Problem, start, rows, step: float = 0.001) -> float:
+    """:func:`verified_time` of the motion from ``start`` under control rows ``(v, omega,
+    duration)``, each integrated exactly: its duration if it is collision-free into the goal
+    set, ``inf`` otherwise."""
+    start = np.asarray(start, dtype=float).reshape(3)
+    states, controls, steps = flow_rows(problem.car, start, np.asarray(rows, float).reshape(-1, 3), np.inf)
+    return verified_time(problem, np.concatenate([start[None], states]), controls, np.concatenate([[0.0], np.cumsum(steps)]), step)

@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 
 from agents.benchmark import GRIDS, load_hyperparams, main, make_env, plan
+from planners import flow_rows, free_space_time
+from planners.truth import verified_rows_time
 
 
 @pytest.mark.slow
@@ -129,8 +131,9 @@ def test_truth_script_runs_tiny_and_checks_its_rollouts(tmp_path):
     pytest.importorskip("ompl")
     script = Path(__file__).parents[1] / "benchmarks" / "bench_truth.py"
     root = Path(__file__).parents[1]
-    args = [sys.executable, str(script), "--scenarios", "post_and_bar", "--quick", "--starts", "2", "--against", str(root),
-            "--truth-cache", str(tmp_path / "cache.json"), "--option", "tau_cells=2.0"]
+    base = [sys.executable, str(script), "--scenarios", "post_and_bar", "--quick", "--starts", "2",
+            "--truth-cache", str(tmp_path / "cache.json"), "--paths", str(tmp_path / "paths.json")]
+    args = base + ["--save-paths", "--against", str(root), "--option", "tau_cells=2.0"]
     out = subprocess.run(args, capture_output=True, text=True, timeout=600, check=True, cwd=tmp_path).stdout
     rows = [line for line in out.splitlines() if line.startswith("| post_and_bar |")]
     assert len(rows) == 2 and rows[0].split("|")[3].strip() == "81x81x48"
@@ -145,14 +148,31 @@ def test_truth_script_runs_tiny_and_checks_its_rollouts(tmp_path):
     rollouts = {k: v for k, v in cache.items() if bench_truth.is_rollout_key(k)}
     assert len(queries) == 5  # --quick's random starts (post_and_bar has no named ones)
     assert rollouts and all(v["upper"] > 0 for v in rollouts.values())
+    # the kept paths: one per blocked start, the shortest of the start's query and rollout, and
+    # as the car's controls it verifies at that time
+    problem = bench_truth.scenario_problem("post_and_bar")[0]
+    kept = bench_truth.load_paths(tmp_path / "paths.json")
+    uppers = {}
+    for key, v in cache.items():
+        if v.get("upper") is not None and not v.get("clear", False):
+            where = bench_truth.rollout_key("post_and_bar", v["start"])
+            uppers[where] = min(uppers.get(where, np.inf), v["upper"])
+    assert len(kept) == len(uppers) > 0
+    for entry in kept:
+        t = verified_rows_time(problem, entry["start"], entry["rows"])
+        assert t == pytest.approx(uppers[bench_truth.rollout_key("post_and_bar", entry["start"])], abs=1e-9)
     # a cached rollout far shorter than any path bounds a later run's best path: its ratio shows it
     blocked = [v["start"] for v in queries.values() if not v["clear"]]
     assert blocked  # the quick starts' free paths are mostly blocked by the post and the bar
     cache[bench_truth.rollout_key("post_and_bar", blocked[0])] = {"start": blocked[0], "upper": 1e-3}
     (tmp_path / "cache.json").write_text(json.dumps(cache))
-    again = subprocess.run(args[:7] + args[9:11], capture_output=True, text=True, timeout=600, check=True, cwd=tmp_path).stdout
-    row = next(line for line in again.splitlines() if line.startswith("| post_and_bar | this |"))
+    # a kept path that no longer ends in the goal set is named and not used
+    kept[0]["rows"][-1][2] *= 0.5
+    (tmp_path / "paths.json").write_text(json.dumps({"format": bench_truth.PATHS_FORMAT, "paths": kept}))
+    again = subprocess.run(base, capture_output=True, text=True, timeout=600, check=True, cwd=tmp_path)
+    row = next(line for line in again.stdout.splitlines() if line.startswith("| post_and_bar | this |"))
     assert float(row.split("|")[7].split("/")[-1]) > 100  # the max of u / best path: u over 1e-3
+    assert f"path of post_and_bar from {kept[0]['start']} does not verify" in again.stderr
     bad = subprocess.run(args[:-1] + ["tau_cells"], capture_output=True, text=True, timeout=60, cwd=tmp_path)
     assert bad.returncode != 0 and "--option must be NAME=VALUE" in bad.stderr
 
@@ -170,6 +190,28 @@ def test_the_truth_scripts_worst_starts_are_the_highest_counted_ratios_above_its
     assert bench_truth.worst_starts(ratio, counted, n=10) == [6, 4, 0, 5]
     assert bench_truth.worst_starts(ratio, counted, above=1.25) == [6]
     assert bench_truth.worst_starts(ratio, np.zeros(8, bool)) == []
+
+
+def test_the_kept_shortest_paths_reach_their_goal_sets_clear_and_no_shorter_than_reeds_shepp():
+    """Every path in ``benchmarks/best_paths.json`` (the truth table's shortest known paths),
+    integrated from its start as the car's controls, is clear of the walls and obstacles by
+    shapely every millimetre and ends in its scene's goal set; and it takes no less than the
+    Reeds-Shepp time between its two ends, which no path between them can beat."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("bench_truth", Path(__file__).parents[1] / "benchmarks" / "bench_truth.py")
+    bench_truth = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench_truth)
+    kept = bench_truth.load_paths(bench_truth.PATHS)
+    assert {"post_and_bar", "parallel_parking", "obstacles", "narrow_spot", "pocket"} <= {e["scene"] for e in kept}
+    problems = {name: bench_truth.scenario_problem(name)[0] for name in {e["scene"] for e in kept}}
+    for entry in kept:
+        problem, start = problems[entry["scene"]], np.array(entry["start"])
+        t = verified_rows_time(problem, start, entry["rows"])
+        assert np.isfinite(t), entry
+        end = flow_rows(problem.car, start, entry["rows"], np.inf)[0][-1]
+        assert t >= float(free_space_time(problem.car, start, end)) - 1e-9, entry
 
 
 def test_refinement_script_runs_tiny_and_sets_each_grid_against_the_finest(tmp_path):

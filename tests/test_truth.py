@@ -6,7 +6,7 @@ import pytest
 import shapely
 
 from planners import Car, Goal, Grid, Problem, Workspace, free_space_path, free_space_time, solve
-from planners.truth import best_path, verified_time
+from planners.truth import best_path, control_rows, verified_rows_time, verified_time
 
 pytest.importorskip("ompl")
 
@@ -36,6 +36,11 @@ def test_ompl_paths_are_collision_free_and_no_shorter_than_free_space(parking):
     assert steps.max() <= 1.1e-3
     lower = free_space_time(problem.car, start[None], problem.goal.samples(n_ring=64)).min()
     assert found.length >= lower - 1e-6
+    # the same path as the car's controls: integrated exactly, shapely finds it clear into the
+    # goal set at OMPL's length, and it reverses (forward alone cannot enter the slot)
+    assert verified_rows_time(problem, start, found.rows) == pytest.approx(found.length, abs=1e-9)
+    assert (found.rows[:, 0] < 0).any() and (found.rows[:, 0] > 0).any()
+    assert (found.rows[1:, :2] != found.rows[:-1, :2]).any(axis=1).all()  # one row per run of a control
     # the solver's value lies between the two bounds (within its documented error)
     u = vf.time_to_go(*start)
     assert lower <= u <= 1.15 * found.length, (lower, u, found.length)
@@ -94,6 +99,15 @@ def test_verified_time_accepts_a_clear_path_into_the_goal_and_nothing_else(post_
     moved[len(moved) // 2, 0] += 1e-6
     assert verified_time(problem, moved, ro.controls, ro.times) == np.inf
     assert verified_time(problem, ro.states[:-1], ro.controls[:-1], ro.times[:-1]) == np.inf
+    # as control rows from the start alone, re-integrated: the same duration, and the same
+    # rejections when the block lies on it or a row stops short
+    rows = control_rows(ro.controls, ro.times)
+    assert len(rows) < len(ro.controls) and rows[:, 2].sum() == pytest.approx(ro.time, abs=1e-12)
+    assert verified_rows_time(problem, start, rows) == pytest.approx(ro.time, abs=1e-9)
+    assert verified_rows_time(blocked, start, rows) == np.inf
+    short = rows.copy()
+    short[-1, 2] *= 0.5
+    assert verified_rows_time(problem, start, short) == np.inf
 
 
 @pytest.mark.parametrize("start", [(0.1581, 0.7905, 0.2605), (0.0756, 0.7661, 1.8039)])
