@@ -305,12 +305,13 @@ def test_record_video_writes_an_episode(tmp_path):
     pytest.importorskip("moviepy")
     from gymnasium.wrappers import RecordVideo
 
-    e = RecordVideo(gym.make("HJCar-v0", render_mode="rgb_array", **SMALL), str(tmp_path), episode_trigger=lambda _: True)
+    folder = tmp_path / "videos"  # a folder RecordVideo makes itself: an existing one draws a warning
+    e = RecordVideo(gym.make("HJCar-v0", render_mode="rgb_array", **SMALL), str(folder), episode_trigger=lambda _: True)
     e.reset(seed=0)
     for _ in range(10):
         e.step(e.action_space.sample())
     e.close()
-    videos = list(tmp_path.glob("*.mp4"))
+    videos = list(folder.glob("*.mp4"))
     assert len(videos) == 1 and videos[0].stat().st_size > 1000
 
 
