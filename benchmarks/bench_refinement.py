@@ -6,7 +6,8 @@ the rollouts) are loose, as in the parking slot, this tells whether ``u`` below 
 truth or an undershoot. Solves each scenario on each ``--grids`` (coarse to fine) in a fresh
 process with this checkout (or ``--root``), on the starts ``bench_truth.py`` draws, and prints per
 grid ``u / u(finest)`` over the blocked starts (median / min / max) and ``u / best path`` against
-the shortest OMPL path kept in its cache for each start (median / p90 / max).
+the shortest verified path known from each start, as ``bench_truth.py`` knows it without solving:
+OMPL's in its cache, the rollouts in its cache, and the kept ones (``--paths``) (median / p90 / max).
 
     python benchmarks/bench_refinement.py --scenario parallel_parking --grids 161x161x96 241x241x144
     python benchmarks/bench_refinement.py --scenario parallel_parking --grids 161x161x96 241x241x144 --option backup_steps=1
@@ -24,7 +25,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from bench_truth import SCENES, solve_at, solve_options, summary, truth
+from bench_truth import PATHS, SCENES, known_paths, load_paths, scenario_problem, solve_at, solve_options, summary, truth
 from planners.atomic import atomic_write
 
 
@@ -38,6 +39,7 @@ def main(argv=None) -> None:
     parser.add_argument("--option", action="append", default=[], metavar="NAME=VALUE", help="a keyword argument of solve")
     parser.add_argument("--root", default=str(Path(__file__).resolve().parents[1]), help="the checkout to solve with")
     parser.add_argument("--truth-cache", type=Path, default=Path("runs/truth-cache.json"))
+    parser.add_argument("--paths", type=Path, default=PATHS, help="bench_truth's kept shortest paths")
     args = parser.parse_args(argv)
     if len(args.grids) < 2:
         parser.error("--grids needs at least two grids, coarse to fine")
@@ -51,7 +53,8 @@ def main(argv=None) -> None:
         f.write(json.dumps(cache).encode())
     blocked = ~np.array([r["clear"] for r in rows])
     starts = np.array([r["start"] for r in rows])[blocked]
-    best = np.array([np.inf if r["upper"] is None else r["upper"] for r in rows])[blocked]
+    ompl, rollouts, _, kept = known_paths(scenario_problem(args.scenario)[0], args.scenario, rows, cache, load_paths(args.paths))
+    best = np.minimum(np.minimum(ompl, rollouts), kept)[blocked]
     options = solve_options(args.option)
     results = [solve_at(args.root, args.scenario, grid, starts, options) for grid in args.grids]
     finest = np.array(results[-1]["u"])

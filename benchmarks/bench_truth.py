@@ -170,6 +170,19 @@ def kept_times(problem: Problem, name: str, paths: list[dict]) -> dict[str, tupl
     return out
 
 
+def known_paths(problem: Problem, name: str, rows: list[dict], cache: dict, paths: list[dict]):
+    """Per start of ``rows`` (:func:`truth`'s): the shortest OMPL path in the cache, the shortest
+    verified rollout in the cache (of any version run before: a path once verified bounds the
+    time from its start whichever version drove it), and the kept path's time, verified now
+    (``inf`` where none); and the kept paths by start (:func:`kept_times`)."""
+    starts = [r["start"] for r in rows]
+    ompl = np.array([np.inf if r["upper"] is None else r["upper"] for r in rows])
+    earlier = np.array([cache.get(rollout_key(name, s), {}).get("upper", np.inf) for s in starts])
+    kept = kept_times(problem, name, paths)
+    reference = np.array([kept.get(rollout_key(name, s), (np.inf,))[0] for s in starts])
+    return ompl, earlier, kept, reference
+
+
 def shortest_verified(problem: Problem, name: str, start, cache: dict, kept: dict) -> dict | None:
     """The shortest path from ``start`` that verifies now, of the kept one and those in the
     cache (OMPL's, the rollouts), as a kept entry; ``None`` if none does."""
@@ -350,10 +363,7 @@ def main(argv=None) -> None:
             results[version] = solve_at(root, name, args.grid or "-", starts, options)
         own = {v: np.array([np.inf if p is None else verified_time(problem, p["states"], p["controls"], p["times"]) for p in r["paths"]])
                for v, r in results.items()}
-        ompl = np.array([np.inf if r["upper"] is None else r["upper"] for r in rows])
-        # the verified rollouts of the versions run before, from the cache: a path once verified
-        # bounds the time from its start whichever version drove it
-        earlier = np.array([cache.get(rollout_key(name, s), {}).get("upper", np.inf) for s in starts])
+        ompl, earlier, kept, reference = known_paths(problem, name, rows, cache, paths)
         for n, s in enumerate(starts):
             version, t = min(own.items(), key=lambda item: item[1][n])
             if t[n] < earlier[n]:
@@ -362,8 +372,6 @@ def main(argv=None) -> None:
         rollouts = np.minimum(earlier, np.min(list(own.values()), axis=0))
         with atomic_write(args.truth_cache) as f:
             f.write(json.dumps(cache).encode())
-        kept = kept_times(problem, name, paths)
-        reference = np.array([kept.get(rollout_key(name, s), (np.inf,))[0] for s in starts])
         best = np.minimum(np.minimum(ompl, rollouts), reference)
         blocked = ~np.array([r["clear"] for r in rows])
         notes.append(f"{name}: a rollout beat OMPL's path at {int((blocked & (rollouts < ompl - 1e-9)).sum())} of {int(blocked.sum())} blocked starts; "
