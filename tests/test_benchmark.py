@@ -13,6 +13,17 @@ from planners import flow_rows, free_space_time
 from planners.truth import verified_rows_time
 
 
+def load_bench_truth():
+    """``benchmarks/bench_truth.py`` as a module (the benchmarks are scripts, not a package)."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("bench_truth", Path(__file__).parents[1] / "benchmarks" / "bench_truth.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 @pytest.mark.slow
 def test_quick_grid_runs_on_local_ray_and_keeps_finished_cells(tmp_path):
     pytest.importorskip("sb3_contrib")
@@ -139,11 +150,7 @@ def test_truth_script_runs_tiny_and_checks_its_rollouts(tmp_path):
     assert len(rows) == 2 and rows[0].split("|")[3].strip() == "81x81x48"
     assert "post_and_bar: a rollout beat OMPL's path at" in out
     cache = json.loads((tmp_path / "cache.json").read_text())
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location("bench_truth", script)
-    bench_truth = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench_truth)
+    bench_truth = load_bench_truth()
     queries = {k: v for k, v in cache.items() if not bench_truth.is_rollout_key(k)}
     rollouts = {k: v for k, v in cache.items() if bench_truth.is_rollout_key(k)}
     assert len(queries) == 5  # --quick's random starts (post_and_bar has no named ones)
@@ -152,11 +159,12 @@ def test_truth_script_runs_tiny_and_checks_its_rollouts(tmp_path):
     # as the car's controls it verifies at that time
     problem = bench_truth.scenario_problem("post_and_bar")[0]
     kept = bench_truth.load_paths(tmp_path / "paths.json")
+    where = {bench_truth.rollout_key("post_and_bar", v["start"]) for v in queries.values() if not v["clear"]}
     uppers = {}
-    for key, v in cache.items():
-        if v.get("upper") is not None and not v.get("clear", False):
-            where = bench_truth.rollout_key("post_and_bar", v["start"])
-            uppers[where] = min(uppers.get(where, np.inf), v["upper"])
+    for v in cache.values():
+        key = bench_truth.rollout_key("post_and_bar", v["start"])
+        if key in where and v["upper"] is not None:
+            uppers[key] = min(uppers.get(key, np.inf), v["upper"])
     assert len(kept) == len(uppers) > 0
     for entry in kept:
         t = verified_rows_time(problem, entry["start"], entry["rows"])
@@ -178,12 +186,7 @@ def test_truth_script_runs_tiny_and_checks_its_rollouts(tmp_path):
 
 
 def test_the_truth_scripts_worst_starts_are_the_highest_counted_ratios_above_its_bar():
-    import importlib.util
-    from pathlib import Path
-
-    spec = importlib.util.spec_from_file_location("bench_truth", Path(__file__).parents[1] / "benchmarks" / "bench_truth.py")
-    bench_truth = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench_truth)
+    bench_truth = load_bench_truth()
     ratio = np.array([1.02, 1.5, 1.005, np.nan, 1.2, 1.011, 1.3, np.nan])
     counted = np.array([True, False, True, False, True, True, True, True])
     assert bench_truth.worst_starts(ratio, counted) == [6, 4, 0]  # 1.5 is not counted, 1.005 is below the bar
@@ -197,12 +200,7 @@ def test_the_kept_shortest_paths_reach_their_goal_sets_clear_and_no_shorter_than
     integrated from its start as the car's controls, is clear of the walls and obstacles by
     shapely every millimetre and ends in its scene's goal set; and it takes no less than the
     Reeds-Shepp time between its two ends, which no path between them can beat."""
-    import importlib.util
-    from pathlib import Path
-
-    spec = importlib.util.spec_from_file_location("bench_truth", Path(__file__).parents[1] / "benchmarks" / "bench_truth.py")
-    bench_truth = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(bench_truth)
+    bench_truth = load_bench_truth()
     kept = bench_truth.load_paths(bench_truth.PATHS)
     assert {"post_and_bar", "parallel_parking", "obstacles", "narrow_spot", "pocket"} <= {e["scene"] for e in kept}
     problems = {name: bench_truth.scenario_problem(name)[0] for name in {e["scene"] for e in kept}}
