@@ -387,8 +387,10 @@ def main(argv=None) -> None:
         with np.errstate(invalid="ignore", divide="ignore"):
             ratio = u / best
         for n in worst_starts(ratio, blocked & np.isfinite(best) & np.isfinite(u)):
+            source = kept[rollout_key(name, starts[n])][1]["source"] if rollout_key(name, starts[n]) in kept else "none kept"
             notes.append(f"  u / best path {ratio[n]:.3f} at ({', '.join(f'{v:.4f}' for v in starts[n])}): u {u[n]:.4f}, "
-                         f"OMPL {ompl[n]:.4f}, this version's rollout {own['this'][n]:.4f}, the shortest earlier rollout {earlier[n]:.4f}")
+                         f"OMPL {ompl[n]:.4f}, this version's rollout {own['this'][n]:.4f}, the shortest earlier rollout {earlier[n]:.4f}, "
+                         f"the kept path {reference[n]:.4f} ({source})")
         for version, result in results.items():
             print(row(name, version, result, rows, best, own[version]), flush=True)
     print()
