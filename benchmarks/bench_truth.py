@@ -193,7 +193,7 @@ def shortest_verified(problem: Problem, name: str, start, cache: dict, kept: dic
             continue
         t = verified_rows_time(problem, start, entry["rows"])
         if t < best - 1e-12:
-            source = "rollout" if is_rollout_key(key) else f"AORRTC {json.loads(key)[2]:g} s, seed {json.loads(key)[3]}"
+            source = entry.get("source", "rollout") if is_rollout_key(key) else f"AORRTC {json.loads(key)[2]:g} s, seed {json.loads(key)[3]}"
             best, best_entry = t, {"scene": name, "start": _start(start), "source": source, "rows": entry["rows"]}
     return best_entry
 
@@ -368,7 +368,8 @@ def main(argv=None) -> None:
             version, t = min(own.items(), key=lambda item: item[1][n])
             if t[n] < earlier[n]:
                 p = results[version]["paths"][n]
-                cache[rollout_key(name, s)] = {"start": s.tolist(), "upper": float(t[n]), "rows": control_rows(p["controls"], p["times"]).tolist()}
+                cache[rollout_key(name, s)] = {"start": s.tolist(), "upper": float(t[n]), "rows": control_rows(p["controls"], p["times"]).tolist(),
+                                               "source": f"rollout on {results[version]['grid']}"}
         rollouts = np.minimum(earlier, np.min(list(own.values()), axis=0))
         with atomic_write(args.truth_cache) as f:
             f.write(json.dumps(cache).encode())
