@@ -142,13 +142,20 @@ def is_rollout_key(key: str) -> bool:
     return json.loads(key)[2:3] == ["rollout"]
 
 
-def load_paths(path: Path) -> list[dict]:
-    """The kept shortest paths (``--paths``): entries ``{"scene", "start", "source", "rows"}``."""
+def load_paths(path: Path, missing_ok: bool = False) -> list[dict]:
+    """The kept shortest paths (``--paths``): entries ``{"scene", "start", "source", "rows"}``;
+    none if the file is missing and ``missing_ok`` (a file ``--save-paths`` is to start)."""
     if not path.exists():
-        return []
+        if missing_ok:
+            return []
+        raise SystemExit(f"--paths: no file {path} (--save-paths starts one)")
     data = json.loads(path.read_text())
-    if data.get("format") != PATHS_FORMAT:
-        raise SystemExit(f"{path}: format {data.get('format')!r}, this script reads format {PATHS_FORMAT}")
+    if not isinstance(data, dict) or data.get("format") != PATHS_FORMAT or not isinstance(data.get("paths"), list):
+        raise SystemExit(f"{path}: not a kept-paths file of format {PATHS_FORMAT} "
+                         f"(a JSON object with \"format\": {PATHS_FORMAT} and a \"paths\" list)")
+    for entry in data["paths"]:
+        if not (isinstance(entry, dict) and {"scene", "start", "source", "rows"} <= entry.keys()):
+            raise SystemExit(f"{path}: each path needs scene, start, source and rows; got {str(entry)[:200]}")
     return data["paths"]
 
 
@@ -339,7 +346,7 @@ def main(argv=None) -> None:
     here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     versions = {"this": here} | ({f"against {args.against}": os.path.abspath(args.against)} if args.against else {})
     cache = json.loads(args.truth_cache.read_text()) if args.truth_cache.exists() else {}
-    paths = load_paths(args.paths)
+    paths = load_paths(args.paths, missing_ok=args.save_paths)
     print(f"machine: {platform.node()} {platform.machine()} {os.cpu_count()} cores, numba {numba.__version__} "
           f"threads {numba.get_num_threads()}, {time.strftime('%Y-%m-%d %H:%M')}")
     print(f"the maps' goal sets ({POSITION_TOL}, {HEADING_TOL}), post_and_bar's point goal; OMPL AORRTC {args.time_limit:g} s per query, seed {args.seed}; "

@@ -212,6 +212,18 @@ def test_the_kept_shortest_paths_reach_their_goal_sets_clear_and_no_shorter_than
         assert t >= float(free_space_time(problem.car, start, end)) - 1e-9, entry
 
 
+def test_a_bad_kept_paths_file_is_an_error_naming_it_and_what_is_allowed(tmp_path):
+    bench_truth = load_bench_truth()
+    with pytest.raises(SystemExit, match="no file .*nope.json"):
+        bench_truth.load_paths(tmp_path / "nope.json")
+    assert bench_truth.load_paths(tmp_path / "nope.json", missing_ok=True) == []
+    for text, message in (("[]", "not a kept-paths file of format 1"), ('{"format": 2, "paths": []}', "not a kept-paths file"),
+                          ('{"format": 1, "paths": [{"scene": "pocket"}]}', "each path needs scene, start, source and rows")):
+        (tmp_path / "bad.json").write_text(text)
+        with pytest.raises(SystemExit, match=message):
+            bench_truth.load_paths(tmp_path / "bad.json")
+
+
 def test_refinement_script_runs_tiny_and_sets_each_grid_against_the_finest(tmp_path):
     """bench_refinement on the post and bar at two small grids: a row per grid, the finest one's
     ratios exactly 1, the coarser one's finite; OMPL's answers cached per start; one grid is a
