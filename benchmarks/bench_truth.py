@@ -133,6 +133,11 @@ def truth_key(name: str, start, time_limit: float, seed: int) -> str:
     return json.dumps([name, _start(start), time_limit, seed])
 
 
+def start_key(name: str, start) -> str:
+    """One start of one scene, as the cache's keys and the kept paths name it."""
+    return json.dumps([name, _start(start)])
+
+
 def rollout_key(name: str, start) -> str:
     """The cache's key of the shortest verified rollout from a start, of any version run so far."""
     return json.dumps([name, _start(start), "rollout"])
@@ -171,7 +176,7 @@ def kept_times(problem: Problem, name: str, paths: list[dict]) -> dict[str, tupl
         if not np.isfinite(t):
             print(f"warning: the kept {entry['source']} path of {name} from {entry['start']} does not verify: not used", file=sys.stderr)
             continue
-        key = rollout_key(name, entry["start"])
+        key = start_key(name, entry["start"])
         if t < out.get(key, (np.inf,))[0]:
             out[key] = (t, entry)
     return out
@@ -186,17 +191,16 @@ def known_paths(problem: Problem, name: str, rows: list[dict], cache: dict, path
     ompl = np.array([np.inf if r["upper"] is None else r["upper"] for r in rows])
     earlier = np.array([cache.get(rollout_key(name, s), {}).get("upper", np.inf) for s in starts])
     kept = kept_times(problem, name, paths)
-    reference = np.array([kept.get(rollout_key(name, s), (np.inf,))[0] for s in starts])
+    reference = np.array([kept.get(start_key(name, s), (np.inf,))[0] for s in starts])
     return ompl, earlier, kept, reference
 
 
 def shortest_verified(problem: Problem, name: str, start, cache: dict, kept: dict) -> dict | None:
     """The shortest path from ``start`` that verifies now, of the kept one and those in the
     cache (OMPL's, the rollouts), as a kept entry; ``None`` if none does."""
-    best, best_entry = kept.get(rollout_key(name, start), (np.inf, None))
-    where = json.dumps([name, _start(start)])
+    best, best_entry = kept.get(start_key(name, start), (np.inf, None))
     for key, entry in cache.items():
-        if json.dumps(json.loads(key)[:2]) != where or "rows" not in entry or entry["upper"] is None or entry["upper"] >= best - 1e-12:
+        if start_key(*json.loads(key)[:2]) != start_key(name, start) or "rows" not in entry or entry["upper"] is None or entry["upper"] >= best - 1e-12:
             continue
         t = verified_rows_time(problem, start, entry["rows"])
         if t < best - 1e-12:
@@ -216,7 +220,7 @@ def truth(name: str, n_random: int, time_limit: float, seed: int, cache: dict, j
     for key, entry in cache.items():
         if is_rollout_key(key):
             continue
-        where = json.dumps(json.loads(key)[:2])
+        where = start_key(*json.loads(key)[:2])
         if entry["upper"] is not None:
             known[where] = min(known.get(where, np.inf), entry["upper"])
     missing = [s for s in starts if truth_key(name, s, time_limit, seed) not in cache]
@@ -234,7 +238,7 @@ def truth(name: str, n_random: int, time_limit: float, seed: int, cache: dict, j
         key = truth_key(name, s, time_limit, seed)
         entry = dict(cache[key])
         if not entry["clear"]:
-            best = min(known.get(json.dumps(json.loads(key)[:2]), np.inf), np.inf if entry["upper"] is None else entry["upper"])
+            best = min(known.get(start_key(name, s), np.inf), np.inf if entry["upper"] is None else entry["upper"])
             entry["upper"] = None if best == np.inf else best
         rows.append(entry)
     return rows
@@ -385,8 +389,8 @@ def main(argv=None) -> None:
         notes.append(f"{name}: a rollout beat OMPL's path at {int((blocked & (rollouts < ompl - 1e-9)).sum())} of {int(blocked.sum())} blocked starts; "
                      f"a kept path ({args.paths.name}) is the shortest known at {int((blocked & np.isfinite(reference) & (reference <= np.minimum(ompl, rollouts))).sum())}")
         if args.save_paths:
-            shortest = {rollout_key(name, s): shortest_verified(problem, name, s, cache, kept) for s in starts[blocked]}
-            paths = [e for e in paths if not (e["scene"] == name and rollout_key(name, e["start"]) in shortest)]
+            shortest = {start_key(name, s): shortest_verified(problem, name, s, cache, kept) for s in starts[blocked]}
+            paths = [e for e in paths if not (e["scene"] == name and start_key(name, e["start"]) in shortest)]
             paths += [e for e in shortest.values() if e is not None]
             paths.sort(key=lambda e: (e["scene"], e["start"]))
             with atomic_write(args.paths) as f:  # a path a line, for readable diffs
@@ -395,7 +399,7 @@ def main(argv=None) -> None:
         with np.errstate(invalid="ignore", divide="ignore"):
             ratio = u / best
         for n in worst_starts(ratio, blocked & np.isfinite(best) & np.isfinite(u)):
-            source = kept[rollout_key(name, starts[n])][1]["source"] if rollout_key(name, starts[n]) in kept else "none kept"
+            source = kept[start_key(name, starts[n])][1]["source"] if start_key(name, starts[n]) in kept else "none kept"
             notes.append(f"  u / best path {ratio[n]:.3f} at ({', '.join(f'{v:.4f}' for v in starts[n])}): u {u[n]:.4f}, "
                          f"OMPL {ompl[n]:.4f}, this version's rollout {own['this'][n]:.4f}, the shortest earlier rollout {earlier[n]:.4f}, "
                          f"the kept path {reference[n]:.4f} ({source})")

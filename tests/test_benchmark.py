@@ -159,16 +159,16 @@ def test_truth_script_runs_tiny_and_checks_its_rollouts(tmp_path):
     # as the car's controls it verifies at that time
     problem = bench_truth.scenario_problem("post_and_bar")[0]
     kept = bench_truth.load_paths(tmp_path / "paths.json")
-    where = {bench_truth.rollout_key("post_and_bar", v["start"]) for v in queries.values() if not v["clear"]}
+    where = {bench_truth.start_key("post_and_bar", v["start"]) for v in queries.values() if not v["clear"]}
     uppers = {}
     for v in cache.values():
-        key = bench_truth.rollout_key("post_and_bar", v["start"])
+        key = bench_truth.start_key("post_and_bar", v["start"])
         if key in where and v["upper"] is not None:
             uppers[key] = min(uppers.get(key, np.inf), v["upper"])
     assert len(kept) == len(uppers) > 0
     for entry in kept:
         t = verified_rows_time(problem, entry["start"], entry["rows"])
-        assert t == pytest.approx(uppers[bench_truth.rollout_key("post_and_bar", entry["start"])], abs=1e-9)
+        assert t == pytest.approx(uppers[bench_truth.start_key("post_and_bar", entry["start"])], abs=1e-9)
     # a cached rollout far shorter than any path bounds a later run's best path: its ratio shows it
     blocked = [v["start"] for v in queries.values() if not v["clear"]]
     assert blocked  # the quick starts' free paths are mostly blocked by the post and the bar
