@@ -19,6 +19,11 @@ Two regimes, as :class:`agents.expert.HJExpert` documents them:
   available: the exact reverse of the last step would undo it and, the policy being
   deterministic, repeat forever; on an interpolated value function the greedy choice can also
   dither in longer loops (in the narrow spot, left and right turns in turn for 90 steps).
+  The lookahead holds a control for up to three scheme steps, the env for ``dt``: each step is
+  valued by the larger of its lookahead and ``dt`` plus the best lookahead among the clear steps
+  of ``dt`` from its end (:func:`onward_value`), best first, the second worked out only for the
+  step about to be chosen. Without it the car drove into a slot's mouth a few degrees off its
+  axis, where only reversing is clear, and rocked there.
 
 Every step considered is checked by the problem's collision rule (:mod:`planners.geometry`).
 """
@@ -361,30 +366,41 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
     # the controls go best first and a step is checked only when its control could be chosen.
     m = controls.shape[0]
     limits = reach_limits(controls, W, d)
-    q = np.empty(m)
-    for c in range(m):
-        v, w = controls[c, 0], controls[c, 1]
-        q[c] = _lookahead(x, y, theta, v, w, c, u, grid, tau, clear0, _body_speed(v, w, rear_reach, W), goal, controls, cost, limits, bounds,
-                          edges, footprint, radius, W, d, reach)
-    order = np.argsort(q, kind="mergesort")  # stable: ties go to the lower index, as argmin's
+    q = _lookaheads(x, y, theta, u, grid, tau, clear0, rear_reach, goal, controls, cost, bounds, edges, footprint, radius, W, d, reach)
     state = np.zeros(m, np.int8)  # 0: not checked, 1: clear, 2: collides
-    # the best clear step that does not go back to where the car has just been; the best clear
-    # one if every clear step does (a loop is left out while another remains)
-    best, first_back = -1, -1
-    for n in range(m):
-        c = order[n]
-        if not q[c] < REACHABLE:
+    weighed = np.zeros(m, np.bool_)  # whose step's end has been weighed (see onward_value)
+    while True:
+        order = np.argsort(q, kind="mergesort")  # stable: ties go to the lower index, as argmin's
+        # the best clear step that does not go back to where the car has just been; the best
+        # clear one if every clear step does (a loop is left out while another remains)
+        best, first_back = -1, -1
+        for n in range(m):
+            c = order[n]
+            if not q[c] < REACHABLE:
+                break
+            if not _checked_clear(state, c, x, y, theta, dt, wall_clear, obstacle_clear, rear_reach, controls, bounds, edges, footprint,
+                                  radius, W, d, reach):
+                continue
+            ex1, ey1, et1 = flow_pose(x, y, theta, controls[c, 0], controls[c, 1], dt, W, d)
+            if n_recent > 0 and _visited(ex1, ey1, et1, recent, n_recent, grid):
+                if first_back < 0:
+                    first_back = c
+                continue
+            best = c
             break
-        if not _checked_clear(state, c, x, y, theta, dt, wall_clear, obstacle_clear, rear_reach, controls, bounds, edges, footprint, radius,
-                              W, d, reach):
-            continue
-        ex1, ey1, et1 = flow_pose(x, y, theta, controls[c, 0], controls[c, 1], dt, W, d)
-        if n_recent > 0 and _visited(ex1, ey1, et1, recent, n_recent, grid):
-            if first_back < 0:
-                first_back = c
-            continue
-        best = c
-        break
+        # the step about to be chosen, valued by what its end leaves too: taken if that is no
+        # more than its lookahead (the others' values are at least theirs), else ranked again
+        pick = best if best >= 0 else first_back
+        if pick < 0 or weighed[pick]:
+            break
+        weighed[pick] = True
+        ex1, ey1, et1 = flow_pose(x, y, theta, controls[pick, 0], controls[pick, 1], dt, W, d)
+        onward = dt * cost[pick] + onward_value(ex1, ey1, et1, u, grid, controls, cost, tau, dt, goal, bounds, edges, footprint, radius, W,
+                                                d, reach)
+        if not onward > q[pick]:
+            break
+        q[pick] = onward
+    order = np.argsort(q, kind="mergesort")
     other = best >= 0
     if not other:
         best = first_back
@@ -425,6 +441,49 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
     if best < 0 or not q_end < REACHABLE:
         best = any_clear
     return controls[best, 0], controls[best, 1]
+
+
+@njit(cache=True, inline="always")
+def _lookaheads(x, y, theta, u, grid, tau, clear0, rear_reach, goal, controls, cost, bounds, edges, footprint, radius, W, d, reach):
+    """Every control's :func:`_lookahead` at a pose of clearance ``clear0``."""
+    m = controls.shape[0]
+    limits = reach_limits(controls, W, d)
+    q = np.empty(m)
+    for c in range(m):
+        v, w = controls[c, 0], controls[c, 1]
+        q[c] = _lookahead(x, y, theta, v, w, c, u, grid, tau, clear0, _body_speed(v, w, rear_reach, W), goal, controls, cost, limits, bounds,
+                          edges, footprint, radius, W, d, reach)
+    return q
+
+
+@njit(cache=True)
+def onward_value(x, y, theta, u, grid, controls, cost, tau, dt, goal, bounds, edges, footprint, radius, W, d, reach):
+    """The least lookahead value at a pose among the controls whose step of ``dt`` is clear
+    (``inf`` if none is); ``-inf`` where the pose's clearance proves every such step clear, as
+    then the lookahead's choice is one. The lookahead holds a control for a few scheme steps,
+    the env for ``dt``: a control can look best at a pose from which the env's step leads only
+    to a pose where every step but reversing collides."""
+    cs, sn = math.cos(theta), math.sin(theta)
+    wall_clear = wall_clearance(x, y, cs, sn, bounds, footprint)
+    obstacle_clear = obstacle_clearance(x, y, cs, sn, edges, footprint, radius)
+    clear0 = min(wall_clear, obstacle_clear)
+    rear_reach = _rear_reach(footprint, d)
+    m = controls.shape[0]
+    fastest = 0.0
+    for c in range(m):
+        fastest = max(fastest, _body_speed(controls[c, 0], controls[c, 1], rear_reach, W))
+    if clear0 - fastest * dt > CONTACT:
+        return -np.inf
+    q = _lookaheads(x, y, theta, u, grid, tau, clear0, rear_reach, goal, controls, cost, bounds, edges, footprint, radius, W, d, reach)
+    order = np.argsort(q, kind="mergesort")
+    for n in range(m):
+        c = order[n]
+        if not q[c] < REACHABLE:
+            break
+        if _step_clear(x, y, theta, controls[c, 0], controls[c, 1], dt, wall_clear, obstacle_clear, rear_reach, bounds, edges, footprint,
+                       radius, W, d, reach):
+            return q[c]
+    return np.inf
 
 
 @njit(cache=True, inline="always")

@@ -15,6 +15,7 @@ from . import seeding
 from .atomic import atomic_write
 from .car import Car, running_cost
 from .exact import flow_rows, free_space_path, free_space_time
+from .geometry import CONTACT
 from .goal import Goal
 from .grid import Grid
 from .problem import Problem
@@ -215,12 +216,22 @@ class ValueFunction:
         clear = self.problem.motion_clear(state, controls, dt)
         return clear, self.car.flow(state, controls, dt)
 
-    def safe_control(self, state, dt: float, previous=None, hysteresis: float = 0.1) -> np.ndarray:
+    def safe_control(self, state, dt: float, previous=None, hysteresis: float = 0.1, recent=None) -> np.ndarray:
         """The lookahead control (:meth:`choose`) among those whose step of ``dt`` is
         collision-free: between nodes the footprint can clip a corner that the grid's values do
-        not see. Where no such control has a finite
-        lookahead value, the one whose step ends at the least time-to-go; ``(0, 0)`` (stand
-        still) if every step collides.
+        not see. A step that ends within a quarter cell of one of the ``recent`` poses (rows
+        ``(x, y, theta)``) is left out while another is open: the exact reverse of the last step
+        undoes it, and a deterministic policy then repeats itself. The lookahead holds a control
+        for a few scheme steps, the env for ``dt``: each step is valued by the larger of its
+        lookahead and ``dt`` plus :meth:`onward_value` at its end, best first, the second worked
+        out only for the step about to be chosen (without it the expert drove into the narrow
+        spot's mouth a few degrees off its axis, where only reversing is clear: on 30 episodes
+        achieved / optimal 1.072 / 1.092 / 1.983, mean / p90 / max, against 1.038 / 1.076 /
+        1.224 with it; in the parking slot 1.028 / 1.100 / 1.149 against 1.028 / 1.111 /
+        1.166; docs/expert.md). Where no
+        clear control has a finite lookahead value, the one whose step ends at the least
+        time-to-go; ``(0, 0)`` (stand still) if every step collides. The expert's numba kernel
+        (:func:`planners.policy.expert_control`) makes the same choice.
         """
         state = np.asarray(state, dtype=float)
         controls = self.car.control_set
@@ -228,10 +239,42 @@ class ValueFunction:
         if not clear.any():
             return np.zeros(2)
         q = np.where(clear, self.lookahead_values(*state), np.inf)
+        back = np.zeros(len(controls), dtype=bool)
+        if recent is not None and len(recent):
+            gap = np.abs(end[:, None, :] - np.asarray(recent, dtype=float)[None, :, :])
+            gap[..., 2] = np.abs((gap[..., 2] + np.pi) % (2 * np.pi) - np.pi)
+            back = np.any(np.all(gap <= 0.25 * np.array(self.grid.spacing), axis=-1), axis=-1)
+        weighed = np.zeros(len(controls), dtype=bool)
+        while np.isfinite(q).any():
+            ahead = np.isfinite(q) & ~back
+            pick = int(np.argmin(np.where(ahead if ahead.any() else np.isfinite(q), q, np.inf)))
+            if weighed[pick]:
+                break
+            weighed[pick] = True
+            onward = dt * self.cost_rate[pick] + self.onward_value(end[pick], dt)
+            if not onward > q[pick]:
+                break
+            q[pick] = onward
         if np.isfinite(q).any():
+            if (np.isfinite(q) & ~back).any():
+                q = np.where(back, np.inf, q)
             return self.choose(q, previous, hysteresis)
         q = np.where(clear, self.time_to_go(end[:, 0], end[:, 1], end[:, 2], check_collision=False), np.inf)
         return controls[np.argmin(q)] if np.isfinite(q).any() else controls[np.argmax(clear)]
+
+    def onward_value(self, state, dt: float) -> float:
+        """The least lookahead value at ``state`` among the controls whose step of ``dt`` is
+        collision-free (``inf`` if none is); ``-inf`` where the pose's clearance proves every
+        step clear (no point of the body moves faster than ``|v| + W |omega|`` times its distance
+        from the rear axle)."""
+        state = np.asarray(state, dtype=float)
+        controls = self.car.control_set
+        fastest = np.max(np.abs(controls[:, 0]) + self.car.W * np.abs(controls[:, 1]) * self.car.reach)
+        if self.problem.clearance(*state) - fastest * dt > CONTACT:
+            return -np.inf
+        clear, _ = self.step_clear(state, controls, dt)
+        q = np.where(clear, self.lookahead_values(*state), np.inf)
+        return float(q.min())
 
     def handover_target(self, state, radius: float) -> np.ndarray | None:
         """The goal pose to hand over to: the quickest, within ``radius`` of free-space time, whose

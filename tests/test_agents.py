@@ -69,46 +69,51 @@ def test_predict_batched_equals_single():
     np.testing.assert_array_equal(batched, single)
 
 
-def test_numba_policy_far_from_the_goal_is_the_value_functions_safe_control():
+@pytest.mark.parametrize("env_id, shape", [("HJCar-v0", (61, 61, 48)), ("HJCarNarrowSpot-v0", (81, 76, 72))])
+def test_numba_policy_far_from_the_goal_is_the_value_functions_safe_control(env_id, shape):
     """Two implementations of the lookahead minimiser: the expert's numba kernel and
-    ValueFunction.safe_control (numpy), on random admissible poses of the obstacle course (on a
-    coarser grid than its own: the two must agree on any)."""
+    ValueFunction.safe_control (numpy), on random admissible poses of the obstacle course and of
+    the narrow spot (on coarser grids than their own: the two must agree on any), each with a
+    previous action and the pose it came from: the same control every time. The rules they
+    share are exercised: a step back to where the car came from is left out while another is
+    open, and a step whose end leaves less than its lookahead promised (found here from the value
+    function's public parts) is valued again."""
     from planners.policy import expert_control
 
-    env = gym.make("HJCar-v0", grid_shape=(61, 61, 48))
+    env = gym.make(env_id, grid_shape=shape)
     base = env.unwrapped
     expert = HJExpert(env)
     vf = base.value_function(0)
     args = expert.policy_args(0)
     rng = np.random.default_rng(11)
     controls, quarter = vf.car.control_set, 0.25 * np.array(vf.grid.spacing)
-    checked = reversed_cases = 0
+    (x0, x1), (y0, y1) = vf.grid.xlim, vf.grid.ylim
+    checked = reversed_cases = traps = 0
     while checked < 200:
-        s = np.array([rng.uniform(-0.95, 0.95), rng.uniform(-0.95, 0.95), rng.uniform(-np.pi, np.pi)])
-        if not vf.problem.admissible(*s) or free_space_time(vf.car, s, vf.goal.pose) < 0.4:
+        s = np.array([rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(-np.pi, np.pi)])
+        if not vf.problem.admissible(*s) or free_space_time(vf.car, s, vf.goal.pose) < 0.4 or not np.isfinite(vf.time_to_go(*s)):
             continue
         previous = controls[rng.integers(8)] if rng.uniform() < 0.5 else None
         pv, pw = (0.0, 0.0) if previous is None else previous
         # the pose the car came from (the previous action, run backwards)
-        recent = np.array([vf.car.flow(s, -previous, base.dt)]) if previous is not None else np.zeros((1, 3))
-        ours = np.array(expert_control(*s, pv, pw, previous is not None, recent, int(previous is not None), *args))
-        theirs = vf.safe_control(s, base.dt, previous, expert.hysteresis)
-        if previous is not None:
-            # the expert never steps back to within a quarter cell of where it came from while
-            # another control with a lookahead value is open: the same choice among the others
-            ends = np.array([vf.car.flow(s, c, base.dt) for c in controls])
+        recent = np.array([vf.car.flow(s, -previous, base.dt)]) if previous is not None else np.zeros((0, 3))
+        ours = np.array(expert_control(*s, pv, pw, previous is not None, recent if len(recent) else np.zeros((1, 3)), len(recent), *args))
+        theirs = vf.safe_control(s, base.dt, previous, expert.hysteresis, recent=recent)
+        np.testing.assert_array_equal(ours, theirs, err_msg=str(s))
+        clear, ends = vf.step_clear(s, controls, base.dt)
+        q = np.where(clear, vf.lookahead_values(*s), np.inf)
+        if len(recent):
             gap = np.abs(ends - recent[0])
             gap[:, 2] = np.abs((gap[:, 2] + np.pi) % (2 * np.pi) - np.pi)
             back = np.all(gap <= quarter, axis=1)
-            clear, _ = vf.step_clear(s, controls, base.dt)
-            q = np.where(clear, vf.lookahead_values(*s), np.inf)
-            if np.isfinite(q[back]).any() and np.isfinite(q[~back]).any():
-                q[back] = np.inf
-                theirs = vf.choose(q, previous, expert.hysteresis)
-                reversed_cases += 1
-        np.testing.assert_array_equal(ours, theirs, err_msg=str(s))
+            reversed_cases += bool(np.isfinite(q[back]).any() and np.isfinite(q[~back]).any())
+        if np.isfinite(q).any():
+            best = int(np.argmin(q))
+            traps += base.dt * vf.cost_rate[best] + vf.onward_value(ends[best], base.dt) > q[best] + 0.5 * base.dt  # a clear trap
         checked += 1
-    assert reversed_cases > 0  # the rule was exercised
+    assert reversed_cases > 0
+    if env_id == "HJCarNarrowSpot-v0":
+        assert traps > 0, "no pose met a trap"
 
 
 def test_numba_policy_ends_the_step_in_the_goal_set_where_it_can():

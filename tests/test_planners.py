@@ -10,6 +10,7 @@ from conftest import GOAL, dubins_oracle, interior_starts, reeds_shepp_oracle, s
 import shapely
 
 from planners import Car, Goal, Grid, Problem, ValueFunction, Workspace, free_space_path, free_space_time, solve
+from planners.semi_lagrangian import BACKUP_STEPS
 from planners.value_function import FORMAT_VERSION
 
 
@@ -944,7 +945,7 @@ def test_the_shrunk_footprint_is_shapelys_mitred_inward_buffer(footprint):
 
 def test_steps_beside_obstacles_are_blocked_where_shapely_sees_them_collide():
     """The scheme's steps next to obstacles (``semi_lagrangian.wall_steps``) against shapely on
-    200 poses of each motion from 150 nodes, for every column (each control's step, its double and triple,
+    200 poses of each motion from 150 nodes, for every column (each control's step and its multiples,
     and the half and quarter steps of factored nodes): from an admissible node a step is
     blocked if and only if it collides; from a ghost (an inadmissible node sharing a cell with
     an admissible one), a step counts if and only if the footprint, shrunk (shapely's mitred
@@ -959,13 +960,13 @@ def test_steps_beside_obstacles_are_blocked_where_shapely_sees_them_collide():
     problem = Problem(car, Workspace(obstacles=(post, bar)), Goal(0.5, 0.5, 0.0))
     grid = Grid((41, 41, 24), (0.1, 0.9), (0.2, 0.9))  # the walls far outside it
     mask = problem.admissible_mask(grid)
-    scheme = SemiLagrangian(problem, grid, mask, running_cost(car.control_set, 0.0), 2.0, True, 1, 1e-6, 1e6, 1e3, 3)
+    scheme = SemiLagrangian(problem, grid, mask, running_cost(car.control_set, 0.0), 2.0, True, 1, 1e-6, 1e6, 1e3, BACKUP_STEPS)
     scheme.factor(problem, np.inf)  # every node factored: the short steps checked too
     limit = ghost_shrink_limit(grid, car)
     assert limit == pytest.approx(0.5 * np.hypot(*grid.spacing[:2]))  # half a cell's diagonal
     inadmissible = ~mask.transpose(2, 0, 1)
     n_controls = len(car.control_set)
-    assert scheme.durations.shape == (5 * n_controls,)  # steps of 1, 2, 3, 1/2 and 1/4
+    assert scheme.durations.shape == ((BACKUP_STEPS + 2) * n_controls,)  # steps of 1 to BACKUP_STEPS, 1/2 and 1/4
     # the grid's cell size bounds how far a corner moves between shapely's poses: 0.3 mm
     tol = 3e-4
     nodes = np.argwhere(scheme.walls >= 0)
@@ -1040,7 +1041,7 @@ def test_a_pass_along_rows_gives_the_node_by_node_pass_bit_for_bit(controls):
     problem = Problem(car, Workspace(obstacles=(post, bar)), Goal(0.5, 0.5, 0.0))
     grid = Grid((41, 37, 24), (0.1, 0.9), (0.2, 0.9))
     mask = problem.admissible_mask(grid)
-    scheme = SemiLagrangian(problem, grid, mask, running_cost(car.control_set, 0.0), 2.0, True, 1, 1e-6, 1e6, 1e3, 3)
+    scheme = SemiLagrangian(problem, grid, mask, running_cost(car.control_set, 0.0), 2.0, True, 1, 1e-6, 1e6, 1e3, BACKUP_STEPS)
     initial_values(problem, grid, mask, *scheme.node_views(), 0.2)
     scheme.factor(problem, 0.4)
     scheme.start()
@@ -1110,7 +1111,7 @@ def test_a_raised_node_next_to_the_goal_falls_back_in_one_update():
     vf = solve(car, grid, goal=problem.goal, workspace=problem.workspace, quiet=True, tol=1e-10, seed_horizon=0.5, factor_horizon=0.6)
     # the scheme's tables and flags for this problem, with the converged values in
     mask = problem.admissible_mask(grid)
-    scheme = SemiLagrangian(problem, grid, mask, running_cost(car.control_set, 0.0), 2.0, True, 1, 1e-10, 1e6, 1e3, 3)
+    scheme = SemiLagrangian(problem, grid, mask, running_cost(car.control_set, 0.0), 2.0, True, 1, 1e-10, 1e6, 1e3, BACKUP_STEPS)
     initial_values(problem, grid, mask, *scheme.node_views(), 0.5)
     scheme.factor(problem, 0.6)
     u = np.where(np.isfinite(vf.theta_major), vf.theta_major, scheme.u)

@@ -6,6 +6,7 @@ import pytest
 import shapely
 
 from planners import Car, Goal, Grid, Problem, Workspace, free_space_path, free_space_time, solve
+from planners.semi_lagrangian import BACKUP_STEPS
 from planners.truth import best_path, control_rows, verified_rows_time, verified_time
 
 pytest.importorskip("ompl")
@@ -148,7 +149,7 @@ def test_no_path_through_a_thin_wall():
 
 @pytest.mark.slow  # a second solve of the scene
 def test_one_step_backups_reach_the_same_nodes_from_above_and_stay_within_3_percent_of_ompl(post_and_bar):
-    """``backup_steps=1`` (each control's step alone, without its double and triple) takes
+    """``backup_steps=1`` (each control's step alone, without its multiples) takes
     candidates away from every update: it reaches the nodes the default reaches, its values lie
     above the default's (a few nodes in a corner of the box, where stencils lean on the walls,
     by milliseconds below: 4 of 637,000 on this grid), above the free-space time, within 3% of
@@ -156,7 +157,7 @@ def test_one_step_backups_reach_the_same_nodes_from_above_and_stay_within_3_perc
     within 1.5%), and keep the exact time where the free path is clear."""
     problem, vf = post_and_bar
     car, goal = problem.car, tuple(problem.goal.pose)
-    assert vf.info.extra["backup_steps"] == 3
+    assert vf.info.extra["backup_steps"] == BACKUP_STEPS > 1
     single = solve(car, vf.grid, goal=goal, workspace=problem.workspace, quiet=True, backup_steps=1)
     assert single.info.extra["backup_steps"] == 1
     finite = np.isfinite(single.values)
