@@ -129,11 +129,11 @@ class HJExpert:
     manoeuvre into the goal set is collision-free, it steps down the exact time instead, so it
     never dithers at the goal region; and it never takes the exact reverse of its last step,
     which would undo it and repeat, nor any step back to within a quarter cell of the last
-    ``RECENT_STEPS`` poses while another is open (a longer loop). Each step is valued by the
-    larger of its lookahead and ``dt`` plus the best lookahead among the clear steps from its
-    end (``ValueFunction.onward_value``): the env holds a control for ``dt``, longer than the
-    lookahead's first horizon, and a slot's mouth entered a few degrees off its axis leaves only
-    reversing clear. The choice is
+    ``RECENT_STEPS`` poses while another is open (a longer loop). A step whose end leaves well
+    above what its lookahead promised is valued by what its end leaves
+    (``ValueFunction.onward_value``, ``TRAP_MARGIN``): the env holds a control for ``dt``,
+    longer than the lookahead's first horizon, and a slot's mouth entered a few degrees off its
+    axis leaves only reversing clear. The choice is
     :func:`planners.policy.expert_control`, in
     numba over all candidates at once; a batch of observations (a VecEnv's) is one parallel call.
 

@@ -19,11 +19,11 @@ Two regimes, as :class:`agents.expert.HJExpert` documents them:
   available: the exact reverse of the last step would undo it and, the policy being
   deterministic, repeat forever; on an interpolated value function the greedy choice can also
   dither in longer loops (in the narrow spot, left and right turns in turn for 90 steps).
-  The lookahead holds a control for up to three scheme steps, the env for ``dt``: each step is
-  valued by the larger of its lookahead and ``dt`` plus the best lookahead among the clear steps
-  of ``dt`` from its end (:func:`onward_value`), best first, the second worked out only for the
-  step about to be chosen. Without it the car drove into a slot's mouth a few degrees off its
-  axis, where only reversing is clear, and rocked there.
+  The lookahead holds a control for up to three scheme steps, the env for ``dt``: the step about
+  to be chosen is valued again by ``dt`` plus the best lookahead among the clear steps of ``dt``
+  from its end (:func:`onward_value`) where that exceeds its lookahead by more than
+  ``TRAP_MARGIN`` steps, and the choice made again. Without it the car drove into a slot's mouth
+  a few degrees off its axis, where only reversing is clear, and rocked there.
 
 Every step considered is checked by the problem's collision rule (:mod:`planners.geometry`).
 """
@@ -42,7 +42,7 @@ from .reeds_shepp import (DUBINS_WORDS, RS_WORDS, dubins_path, free_time, free_t
                           reeds_shepp_ties, relative_pose, segment_control)
 from .seeding import free_path_time, reach_limits, shortest_clear
 from .time_to_go import value_at
-from .value_function import LOOKAHEAD_STEPS  # the same horizons as ValueFunction.lookahead_values
+from .value_function import LOOKAHEAD_STEPS, TRAP_MARGIN  # the same horizons and rule as ValueFunction's
 
 # The hand-over's search runs where the value is at most this times the hand-over time: a value
 # above it says no manoeuvre within the hand-over is clear, unless the value is that much too high.
@@ -388,8 +388,8 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
                 continue
             best = c
             break
-        # the step about to be chosen, valued by what its end leaves too: taken if that is no
-        # more than its lookahead (the others' values are at least theirs), else ranked again
+        # the step about to be chosen, unless its end leaves well above what its lookahead
+        # promised: then it is valued by what its end leaves, and the choice made again
         pick = best if best >= 0 else first_back
         if pick < 0 or weighed[pick]:
             break
@@ -397,7 +397,7 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
         ex1, ey1, et1 = flow_pose(x, y, theta, controls[pick, 0], controls[pick, 1], dt, W, d)
         onward = dt * cost[pick] + onward_value(ex1, ey1, et1, u, grid, controls, cost, tau, dt, goal, bounds, edges, footprint, radius, W,
                                                 d, reach)
-        if not onward > q[pick]:
+        if not onward > q[pick] + TRAP_MARGIN * dt:
             break
         q[pick] = onward
     order = np.argsort(q, kind="mergesort")

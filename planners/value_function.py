@@ -27,6 +27,14 @@ FORMAT_VERSION = 1
 # Lookahead horizons, in scheme steps. Beside obstacles the foot one step ahead can sit in a cell
 # with an unreachable corner (inf) while the same control is fine a step or two further.
 LOOKAHEAD_STEPS = 3
+# The lookahead holds a control for up to LOOKAHEAD_STEPS scheme steps, the env for dt: a step is
+# valued again by what its end leaves (see ValueFunction.onward_value) where that exceeds its
+# lookahead by more than this many dt; below it the two differ by interpolation, and re-ranking
+# on that noise lost a step from the narrow spot's aisle start (0.62 s against 0.58 s). On 30
+# expert episodes it took the narrow spot's achieved / optimal from 1.072 / 1.092 / 1.983 (mean
+# / p90 / max) to 1.032 / 1.060 / 1.159; in the parking slot 4 episodes of 30 changed, 49.12 s in
+# all against 49.04 (docs/expert.md, with the margins tried).
+TRAP_MARGIN = 0.5
 # A driving run shorter than this is not counted between kinks: two rollout steps of 0.01 s
 MIN_RUN = 0.02
 
@@ -222,13 +230,10 @@ class ValueFunction:
         not see. A step that ends within a quarter cell of one of the ``recent`` poses (rows
         ``(x, y, theta)``) is left out while another is open: the exact reverse of the last step
         undoes it, and a deterministic policy then repeats itself. The lookahead holds a control
-        for a few scheme steps, the env for ``dt``: each step is valued by the larger of its
-        lookahead and ``dt`` plus :meth:`onward_value` at its end, best first, the second worked
-        out only for the step about to be chosen (without it the expert drove into the narrow
-        spot's mouth a few degrees off its axis, where only reversing is clear: on 30 episodes
-        achieved / optimal 1.072 / 1.092 / 1.983, mean / p90 / max, against 1.038 / 1.076 /
-        1.224 with it; in the parking slot 1.028 / 1.100 / 1.149 against 1.028 / 1.111 /
-        1.166; docs/expert.md). Where no
+        for a few scheme steps, the env for ``dt``: the step about to be chosen is valued again
+        by ``dt`` plus :meth:`onward_value` at its end where that exceeds its lookahead by more
+        than ``TRAP_MARGIN`` steps, and the choice made again (without it the expert drove into
+        the narrow spot's mouth a few degrees off its axis, where only reversing is clear). Where no
         clear control has a finite lookahead value, the one whose step ends at the least
         time-to-go; ``(0, 0)`` (stand still) if every step collides. The expert's numba kernel
         (:func:`planners.policy.expert_control`) makes the same choice.
@@ -252,7 +257,7 @@ class ValueFunction:
                 break
             weighed[pick] = True
             onward = dt * self.cost_rate[pick] + self.onward_value(end[pick], dt)
-            if not onward > q[pick]:
+            if not onward > q[pick] + TRAP_MARGIN * dt:
                 break
             q[pick] = onward
         if np.isfinite(q).any():

@@ -76,9 +76,10 @@ def test_numba_policy_far_from_the_goal_is_the_value_functions_safe_control(env_
     the narrow spot (on coarser grids than their own: the two must agree on any), each with a
     previous action and the pose it came from: the same control every time. The rules they
     share are exercised: a step back to where the car came from is left out while another is
-    open, and a step whose end leaves less than its lookahead promised (found here from the value
-    function's public parts) is valued again."""
+    open, and a step whose end leaves more than TRAP_MARGIN steps above its lookahead value
+    (found here from the value function's public parts) is valued again."""
     from planners.policy import expert_control
+    from planners.value_function import TRAP_MARGIN
 
     env = gym.make(env_id, grid_shape=shape)
     base = env.unwrapped
@@ -109,7 +110,7 @@ def test_numba_policy_far_from_the_goal_is_the_value_functions_safe_control(env_
             reversed_cases += bool(np.isfinite(q[back]).any() and np.isfinite(q[~back]).any())
         if np.isfinite(q).any():
             best = int(np.argmin(q))
-            traps += base.dt * vf.cost_rate[best] + vf.onward_value(ends[best], base.dt) > q[best] + 0.5 * base.dt  # a clear trap
+            traps += base.dt * vf.cost_rate[best] + vf.onward_value(ends[best], base.dt) > q[best] + TRAP_MARGIN * base.dt
         checked += 1
     assert reversed_cases > 0
     if env_id == "HJCarNarrowSpot-v0":
