@@ -69,7 +69,7 @@ def test_predict_batched_equals_single():
     np.testing.assert_array_equal(batched, single)
 
 
-@pytest.mark.parametrize("env_id, shape", [("HJCar-v0", (61, 61, 48)), ("HJCarNarrowSpot-v0", (81, 76, 72))])
+@pytest.mark.parametrize("env_id, shape", [("HJCar-v0", (61, 61, 48)), ("HJCarNarrowSpot-v0", (61, 57, 48))])
 def test_numba_policy_far_from_the_goal_is_the_value_functions_safe_control(env_id, shape):
     """Two implementations of the lookahead minimiser: the expert's numba kernel and
     ValueFunction.safe_control (numpy), on random admissible poses of the obstacle course and of
