@@ -366,7 +366,8 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
     # the controls go best first and a step is checked only when its control could be chosen.
     m = controls.shape[0]
     limits = reach_limits(controls, W, d)
-    q = _lookaheads(x, y, theta, u, grid, tau, clear0, rear_reach, goal, controls, cost, bounds, edges, footprint, radius, W, d, reach)
+    q = _lookaheads(x, y, theta, u, grid, tau, clear0, rear_reach, limits, goal, controls, cost, bounds, edges, footprint, radius, W, d,
+                    reach)
     state = np.zeros(m, np.int8)  # 0: not checked, 1: clear, 2: collides
     weighed = np.zeros(m, np.bool_)  # whose step's end has been weighed (see onward_value)
     while True:
@@ -395,8 +396,8 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
             break
         weighed[pick] = True
         ex1, ey1, et1 = flow_pose(x, y, theta, controls[pick, 0], controls[pick, 1], dt, W, d)
-        onward = dt * cost[pick] + onward_value(ex1, ey1, et1, u, grid, controls, cost, tau, dt, goal, bounds, edges, footprint, radius, W,
-                                                d, reach)
+        onward = dt * cost[pick] + onward_value(ex1, ey1, et1, u, grid, controls, cost, tau, dt, goal, rear_reach, limits, bounds, edges,
+                                                footprint, radius, W, d, reach)
         if not onward > q[pick] + TRAP_MARGIN * dt:
             break
         q[pick] = onward
@@ -444,10 +445,9 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
 
 
 @njit(cache=True, inline="always")
-def _lookaheads(x, y, theta, u, grid, tau, clear0, rear_reach, goal, controls, cost, bounds, edges, footprint, radius, W, d, reach):
+def _lookaheads(x, y, theta, u, grid, tau, clear0, rear_reach, limits, goal, controls, cost, bounds, edges, footprint, radius, W, d, reach):
     """Every control's :func:`_lookahead` at a pose of clearance ``clear0``."""
     m = controls.shape[0]
-    limits = reach_limits(controls, W, d)
     q = np.empty(m)
     for c in range(m):
         v, w = controls[c, 0], controls[c, 1]
@@ -457,24 +457,25 @@ def _lookaheads(x, y, theta, u, grid, tau, clear0, rear_reach, goal, controls, c
 
 
 @njit(cache=True)
-def onward_value(x, y, theta, u, grid, controls, cost, tau, dt, goal, bounds, edges, footprint, radius, W, d, reach):
+def onward_value(x, y, theta, u, grid, controls, cost, tau, dt, goal, rear_reach, limits, bounds, edges, footprint, radius, W, d, reach):
     """The least lookahead value at a pose among the controls whose step of ``dt`` is clear
     (``inf`` if none is); ``-inf`` where the pose's clearance proves every such step clear, as
     then the lookahead's choice is one. The lookahead holds a control for a few scheme steps,
     the env for ``dt``: a control can look best at a pose from which the env's step leads only
-    to a pose where every step but reversing collides."""
+    to a pose where every step but reversing collides. ``rear_reach``, ``limits``: the
+    footprint's and the controls' constants, as :func:`expert_control` works them out."""
     cs, sn = math.cos(theta), math.sin(theta)
     wall_clear = wall_clearance(x, y, cs, sn, bounds, footprint)
     obstacle_clear = obstacle_clearance(x, y, cs, sn, edges, footprint, radius)
     clear0 = min(wall_clear, obstacle_clear)
-    rear_reach = _rear_reach(footprint, d)
     m = controls.shape[0]
     fastest = 0.0
     for c in range(m):
         fastest = max(fastest, _body_speed(controls[c, 0], controls[c, 1], rear_reach, W))
     if clear0 - fastest * dt > CONTACT:
         return -np.inf
-    q = _lookaheads(x, y, theta, u, grid, tau, clear0, rear_reach, goal, controls, cost, bounds, edges, footprint, radius, W, d, reach)
+    q = _lookaheads(x, y, theta, u, grid, tau, clear0, rear_reach, limits, goal, controls, cost, bounds, edges, footprint, radius, W, d,
+                    reach)
     order = np.argsort(q, kind="mergesort")
     for n in range(m):
         c = order[n]

@@ -89,7 +89,7 @@ def test_numba_policy_far_from_the_goal_is_the_value_functions_safe_control(env_
     rng = np.random.default_rng(11)
     controls, quarter = vf.car.control_set, 0.25 * np.array(vf.grid.spacing)
     (x0, x1), (y0, y1) = vf.grid.xlim, vf.grid.ylim
-    checked = reversed_cases = traps = 0
+    checked = reversed_cases = traps = avoided = 0
     while checked < 200:
         s = np.array([rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(-np.pi, np.pi)])
         if not vf.problem.admissible(*s) or free_space_time(vf.car, s, vf.goal.pose) < 0.4 or not np.isfinite(vf.time_to_go(*s)):
@@ -110,11 +110,22 @@ def test_numba_policy_far_from_the_goal_is_the_value_functions_safe_control(env_
             reversed_cases += bool(np.isfinite(q[back]).any() and np.isfinite(q[~back]).any())
         if np.isfinite(q).any():
             best = int(np.argmin(q))
-            traps += base.dt * vf.cost_rate[best] + vf.onward_value(ends[best], base.dt) > q[best] + TRAP_MARGIN * base.dt
+            valued = base.dt * vf.cost_rate[best] + vf.onward_value(ends[best], base.dt)
+            if valued > q[best] + TRAP_MARGIN * base.dt:
+                traps += 1
+                if previous is None:
+                    # the trap's step is left for a step its lookahead ranks below the trap's
+                    # value, unless each such step is a trap too
+                    below = [c for c in np.flatnonzero(np.isfinite(q)) if c != best and q[c] < valued]
+                    if not np.array_equal(ours, controls[best]):
+                        avoided += 1
+                    else:
+                        assert all(base.dt * vf.cost_rate[c] + vf.onward_value(ends[c], base.dt) > q[c] + TRAP_MARGIN * base.dt
+                                   for c in below), str(s)
         checked += 1
     assert reversed_cases > 0
     if env_id == "HJCarNarrowSpot-v0":
-        assert traps > 0, "no pose met a trap"
+        assert traps > 0 and avoided > 0, (traps, avoided)
 
 
 def test_numba_policy_ends_the_step_in_the_goal_set_where_it_can():
