@@ -8,7 +8,7 @@ import numpy as np
 from numba import njit
 from numba.typed import List
 
-from planners import free_space_time
+from planners import free_space_time, running_cost
 from planners.geometry import flow_pose
 from planners.policy import exact_candidates, expert_control, expert_controls
 
@@ -133,7 +133,9 @@ class HJExpert:
     above what its lookahead promised is valued by what its end leaves
     (``ValueFunction.onward_value``, ``TRAP_MARGIN``): the env holds a control for ``dt``,
     longer than the lookahead's first horizon, and a slot's mouth entered a few degrees off its
-    axis leaves only reversing clear. The choice is
+    axis leaves only reversing clear. Beside obstacles it also weighs the turning rates between
+    the control set's (``Car.step_controls``): where the optimal path switches inside a step of
+    ``dt``, the step's average control keeps the car aligned. The choice is
     :func:`planners.policy.expert_control`, in
     numba over all candidates at once; a batch of observations (a VecEnv's) is one parallel call.
 
@@ -205,7 +207,9 @@ class HJExpert:
                 # between[q, k]: from target k to target q
                 free_space_time(car, targets[None, :, :], targets[:, None, :]),
                 0.0 if vf.energy_weight else self.handover,  # the free-space time is not the energy-weighted value
-                exact_candidates(car.control_set, car.controls),
+                exact_candidates(car),
+                np.ascontiguousarray(car.step_controls),
+                np.ascontiguousarray(running_cost(car.step_controls, vf.energy_weight)),
                 car.controls == "dubins",
                 *vf.problem.geometry.motion_args,
             ))

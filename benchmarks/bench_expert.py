@@ -77,13 +77,10 @@ if len(env.unwrapped.goals) == 1:
     from planners.policy import expert_control
 
     @njit
-    def kernel_loop(S, recent, u, grid, controls, cost, tau, hysteresis, dt, goal, targets, offsets, between, handover, candidates,
-                    dubins, bounds, edges, footprint, radius, W, d, reach):
+    def kernel_loop(S, recent, *policy_args):  # whatever arguments the checkout's expert_control takes after these
         total = 0.0
         for n in range(S.shape[0]):
-            v, w = expert_control(S[n, 0], S[n, 1], S[n, 2], 1.0, 0.0, True, recent, 0, u, grid, controls, cost, tau, hysteresis, dt,
-                                  goal, targets, offsets, between, handover, candidates, dubins, bounds, edges, footprint, radius, W, d,
-                                  reach)
+            v, w = expert_control(S[n, 0], S[n, 1], S[n, 2], 1.0, 0.0, True, recent, 0, *policy_args)
             total += v
         return total
 

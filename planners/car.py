@@ -34,6 +34,12 @@ CONTROL_SETS: dict[str, np.ndarray] = {
 }
 
 
+# Turning rates between the control set's, at each of its speeds: a step of the env holds one
+# control for dt, and where an optimal path switches inside a step its average control over the
+# step is one of these (the sign of the switch's share of the step).
+TURNS = (-0.75, -0.5, -0.25, 0.25, 0.5, 0.75)
+
+
 def _rectangle(d: float, R: float) -> tuple[tuple[float, float], ...]:
     return ((-d, -R), (d, -R), (d, R), (-d, R))
 
@@ -106,6 +112,17 @@ class Car:
     def control_set(self) -> np.ndarray:
         """The discrete controls ``(v, omega)``, shape ``(n, 2)``."""
         return CONTROL_SETS[self.controls].copy()
+
+    @property
+    def step_controls(self) -> np.ndarray:
+        """The control set, then at each of its nonzero speeds the turning rates ``TURNS`` (those
+        not in it already): what a held step of the env may take where the switching time of
+        an optimal path matters, beside obstacles. Shape ``(n, 2)``, the control set first."""
+        base = CONTROL_SETS[self.controls]
+        speeds = np.unique(base[:, 0])
+        known = {tuple(c) for c in base}
+        extra = [(v, w) for v in speeds[speeds != 0] for w in TURNS if (v, w) not in known]
+        return np.concatenate([base, np.array(extra, dtype=float).reshape(-1, 2)])
 
     @property
     def control_bounds(self) -> tuple[np.ndarray, np.ndarray]:

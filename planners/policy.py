@@ -14,7 +14,9 @@ Two regimes, as :class:`agents.expert.HJExpert` documents them:
   (:func:`handover_floor`): a clear manoeuvre bounds the value by its time.
 * **Elsewhere**: the lookahead minimiser on the value function, ``min_h [h c + u(flow(s, c,
   h))]`` over ``h = tau, 2 tau, 3 tau`` while each foot is clear, for each control ``c`` whose
-  step is collision-free, with hysteresis against reversing on near-ties, and never a step that
+  step is collision-free (the control set; beside obstacles, where a step may come within
+  ``CONTACT``, also full speed at the turning rates between, :attr:`~planners.car.Car.step_controls`:
+  the slot's mouth is entered aligned at rates the corners of the box miss), with hysteresis against reversing on near-ties, and never a step that
   ends where the car has been in its last few steps (within a quarter cell) while another is
   available: the exact reverse of the last step would undo it and, the policy being
   deterministic, repeat forever; on an interpolated value function the greedy choice can also
@@ -52,20 +54,16 @@ HANDOVER_SLACK = 1.2
 HANDOVER_FLOOR = 0.8
 N_CHECKED = 5  # near the goal: the best candidates whose onward manoeuvre is checked
 SPEEDS = (1.0, 0.75, 0.5, 0.25)  # reduced speeds of the bang-bang candidates near the goal
-TURNS = (-0.75, -0.5, -0.25, 0.25, 0.5, 0.75)  # intermediate turning rates at full speed near the goal
 
 
-def exact_candidates(control_set: np.ndarray, controls: str) -> np.ndarray:
-    """The fixed candidates near the goal: the control set's corners and edges (first, in the
-    control set's order), then, for the last two steps into the goal set, full speed with the
-    turning rate at ``TURNS`` and (for the box car, which may drive slower) the corners and
-    edges at reduced speeds."""
-    base = np.asarray(control_set, dtype=float)
-    speeds = np.unique(base[:, 0])
-    speeds = speeds[speeds != 0]
-    turning = np.array([(v, w) for v in speeds for w in TURNS])
-    parts = [base, turning]
-    if controls == "box":
+def exact_candidates(car) -> np.ndarray:
+    """The fixed candidates near the goal: the car's :attr:`~planners.car.Car.step_controls` (the
+    control set's corners and edges first, then full speed with the turning rates between), then
+    for the box car, which may drive slower, the corners and edges at reduced speeds (for the last
+    two steps into the goal set)."""
+    parts = [car.step_controls]
+    if car.controls == "box":
+        base = car.control_set
         moving = base[np.any(base != 0, axis=1)]
         parts += [s * moving for s in SPEEDS[1:]]
     return np.concatenate(parts)
@@ -111,9 +109,9 @@ def _path_controls(x, y, theta, gx, gy, gtheta, dubins, W, d, dt):
 
 
 @njit(cache=True)
-def _lookahead(x, y, theta, v, w, c, u, grid, tau, clear0, speed, goal, controls, cost, limits, bounds, edges, footprint, radius, W, d,
+def _lookahead(x, y, theta, v, w, rate, u, grid, tau, clear0, speed, goal, controls, cost, limits, bounds, edges, footprint, radius, W, d,
                reach):
-    """``min_h [h cost[c] + u(flow(s, c, h))]`` for control ``c = (v, w)`` over the lookahead
+    """``min_h [h rate + u(flow(s, c, h))]`` for control ``c = (v, w)`` of running cost ``rate`` over the lookahead
     horizons while each foot is clear (``>= REACHABLE`` where no foot is reachable): a foot inside
     an obstacle would read the ghosts' values (see :mod:`planners.semi_lagrangian`); ``u`` at a
     foot as :func:`planners.time_to_go.value_at` gives it. ``clear0``: the pose's clearance;
@@ -127,7 +125,7 @@ def _lookahead(x, y, theta, v, w, c, u, grid, tau, clear0, speed, goal, controls
         q = value_at(fx, fy, ft, u, grid[0], grid[1], grid[2], grid[3], grid[4], goal, controls, cost, tau, limits[0], limits[1], bounds,
                      edges, footprint, radius, W, d, reach)
         if q < REACHABLE:
-            best = min(best, n * tau * cost[c] + q)
+            best = min(best, n * tau * rate + q)
     return best if best < np.inf else 2.0 * REACHABLE
 
 
@@ -276,7 +274,8 @@ def _visited(x, y, theta, recent, n_recent, grid):
 
 @njit(cache=True)
 def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_recent, u, grid, controls, cost, tau, hysteresis, dt,
-                   goal, targets, offsets, between, handover, candidates, dubins, bounds, edges, footprint, radius, W, d, reach):
+                   goal, targets, offsets, between, handover, candidates, steps, step_cost, dubins, bounds, edges, footprint, radius, W, d,
+                   reach):
     """The expert's control ``(v, omega)`` at one pose (see the module's docstring).
 
     ``previous_v, previous_w, has_previous``: the last action, if any; ``recent``: the poses
@@ -288,7 +287,10 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
     ``targets``: the goal set's sampled poses, ``offsets`` the free-space time from the goal
     pose to each and ``between[q, k]`` from target ``k`` to target ``q``; ``handover``: 0 turns
     the exact regime off;
-    ``candidates``: the fixed candidates near the goal; the rest is the collision rule's.
+    ``candidates``: the fixed candidates near the goal; ``steps``, ``step_cost``: the car's
+    :attr:`~planners.car.Car.step_controls` (the control set first) and their running costs, of
+    which the lookahead weighs the control set's where the pose's clearance proves every step
+    clear and all beside obstacles; the rest is the collision rule's.
     """
     cs, sn = math.cos(theta), math.sin(theta)
     wall_clear = wall_clearance(x, y, cs, sn, bounds, footprint)
@@ -364,10 +366,12 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
     # The lookahead minimiser among the controls whose step is collision-free. The exact step
     # checks cost most (nearly every pose in a tight spot is within a step of an obstacle), so
     # the controls go best first and a step is checked only when its control could be chosen.
-    m = controls.shape[0]
+    # Beside obstacles a step's switching time decides whether the car fits (the narrow spot's
+    # mouth leaves 8 degrees): there the turning rates between the control set's are weighed too.
+    m = controls.shape[0] if clear0 - _fastest(steps, rear_reach, W) * dt > CONTACT else steps.shape[0]
     limits = reach_limits(controls, W, d)
-    q = _lookaheads(x, y, theta, u, grid, tau, clear0, rear_reach, limits, goal, controls, cost, bounds, edges, footprint, radius, W, d,
-                    reach)
+    q = _lookaheads(x, y, theta, u, grid, tau, clear0, rear_reach, limits, goal, controls, cost, steps, step_cost, m, bounds, edges,
+                    footprint, radius, W, d, reach)
     state = np.zeros(m, np.int8)  # 0: not checked, 1: clear, 2: collides
     weighed = np.zeros(m, np.bool_)  # whose step's end has been weighed (see onward_value)
     while True:
@@ -379,10 +383,10 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
             c = order[n]
             if not q[c] < REACHABLE:
                 break
-            if not _checked_clear(state, c, x, y, theta, dt, wall_clear, obstacle_clear, rear_reach, controls, bounds, edges, footprint,
+            if not _checked_clear(state, c, x, y, theta, dt, wall_clear, obstacle_clear, rear_reach, steps, bounds, edges, footprint,
                                   radius, W, d, reach):
                 continue
-            ex1, ey1, et1 = flow_pose(x, y, theta, controls[c, 0], controls[c, 1], dt, W, d)
+            ex1, ey1, et1 = flow_pose(x, y, theta, steps[c, 0], steps[c, 1], dt, W, d)
             if n_recent > 0 and _visited(ex1, ey1, et1, recent, n_recent, grid):
                 if first_back < 0:
                     first_back = c
@@ -395,9 +399,9 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
         if pick < 0 or weighed[pick]:
             break
         weighed[pick] = True
-        ex1, ey1, et1 = flow_pose(x, y, theta, controls[pick, 0], controls[pick, 1], dt, W, d)
-        onward = dt * cost[pick] + onward_value(ex1, ey1, et1, u, grid, controls, cost, tau, dt, goal, rear_reach, limits, bounds, edges,
-                                                footprint, radius, W, d, reach)
+        ex1, ey1, et1 = flow_pose(x, y, theta, steps[pick, 0], steps[pick, 1], dt, W, d)
+        onward = dt * step_cost[pick] + onward_value(ex1, ey1, et1, u, grid, controls, cost, steps, step_cost, tau, dt, goal, rear_reach,
+                                                     limits, bounds, edges, footprint, radius, W, d, reach)
         if not onward > q[pick] + TRAP_MARGIN * dt:
             break
         q[pick] = onward
@@ -407,32 +411,32 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
         best = first_back
     if best >= 0:
         direction = 0.0 if not has_previous else math.copysign(1.0, previous_v) if previous_v != 0.0 else 0.0
-        if direction != 0.0 and np.sign(controls[best, 0]) != direction:
+        if direction != 0.0 and np.sign(steps[best, 0]) != direction:
             # reversing costs no time here: keep the direction on a near-tie, so as not to dither
             for n in range(m):
                 c = order[n]
                 if not q[c] <= q[best] + hysteresis * tau:
                     break
-                if np.sign(controls[c, 0]) != direction:
+                if np.sign(steps[c, 0]) != direction:
                     continue
-                if not _checked_clear(state, c, x, y, theta, dt, wall_clear, obstacle_clear, rear_reach, controls, bounds, edges, footprint,
+                if not _checked_clear(state, c, x, y, theta, dt, wall_clear, obstacle_clear, rear_reach, steps, bounds, edges, footprint,
                                       radius, W, d, reach):
                     continue
                 if other:
-                    ex1, ey1, et1 = flow_pose(x, y, theta, controls[c, 0], controls[c, 1], dt, W, d)
+                    ex1, ey1, et1 = flow_pose(x, y, theta, steps[c, 0], steps[c, 1], dt, W, d)
                     if n_recent > 0 and _visited(ex1, ey1, et1, recent, n_recent, grid):
                         continue
                 best = c
                 break
-        return controls[best, 0], controls[best, 1]
+        return steps[best, 0], steps[best, 1]
     # no foot reachable: the step that ends at the least time-to-go, else any clear one
     best, q_end, any_clear = -1, np.inf, -1
     for c in range(m):
-        if _checked_clear(state, c, x, y, theta, dt, wall_clear, obstacle_clear, rear_reach, controls, bounds, edges, footprint, radius, W, d,
+        if _checked_clear(state, c, x, y, theta, dt, wall_clear, obstacle_clear, rear_reach, steps, bounds, edges, footprint, radius, W, d,
                           reach):
             if any_clear < 0:
                 any_clear = c
-            ex1, ey1, et1 = flow_pose(x, y, theta, controls[c, 0], controls[c, 1], dt, W, d)
+            ex1, ey1, et1 = flow_pose(x, y, theta, steps[c, 0], steps[c, 1], dt, W, d)
             val = value_at(ex1, ey1, et1, u, grid[0], grid[1], grid[2], grid[3], grid[4], goal, controls, cost, tau, limits[0], limits[1],
                            bounds, edges, footprint, radius, W, d, reach)
             if val < q_end:
@@ -441,24 +445,35 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
         return 0.0, 0.0  # every step collides: stand still
     if best < 0 or not q_end < REACHABLE:
         best = any_clear
-    return controls[best, 0], controls[best, 1]
+    return steps[best, 0], steps[best, 1]
 
 
 @njit(cache=True, inline="always")
-def _lookaheads(x, y, theta, u, grid, tau, clear0, rear_reach, limits, goal, controls, cost, bounds, edges, footprint, radius, W, d, reach):
-    """Every control's :func:`_lookahead` at a pose of clearance ``clear0``."""
-    m = controls.shape[0]
+def _fastest(steps, rear_reach, W):
+    """The greatest speed of a point of the footprint under any of ``steps``."""
+    fastest = 0.0
+    for c in range(steps.shape[0]):
+        fastest = max(fastest, _body_speed(steps[c, 0], steps[c, 1], rear_reach, W))
+    return fastest
+
+
+@njit(cache=True, inline="always")
+def _lookaheads(x, y, theta, u, grid, tau, clear0, rear_reach, limits, goal, controls, cost, steps, step_cost, m, bounds, edges, footprint,
+                radius, W, d, reach):
+    """The :func:`_lookahead` of each of the first ``m`` of ``steps`` at a pose of clearance
+    ``clear0`` (``controls``, ``cost``: the control set's, for the time-to-go near the goal)."""
     q = np.empty(m)
     for c in range(m):
-        v, w = controls[c, 0], controls[c, 1]
-        q[c] = _lookahead(x, y, theta, v, w, c, u, grid, tau, clear0, _body_speed(v, w, rear_reach, W), goal, controls, cost, limits, bounds,
-                          edges, footprint, radius, W, d, reach)
+        v, w = steps[c, 0], steps[c, 1]
+        q[c] = _lookahead(x, y, theta, v, w, step_cost[c], u, grid, tau, clear0, _body_speed(v, w, rear_reach, W), goal, controls, cost,
+                          limits, bounds, edges, footprint, radius, W, d, reach)
     return q
 
 
 @njit(cache=True)
-def onward_value(x, y, theta, u, grid, controls, cost, tau, dt, goal, rear_reach, limits, bounds, edges, footprint, radius, W, d, reach):
-    """The least lookahead value at a pose among the controls whose step of ``dt`` is clear
+def onward_value(x, y, theta, u, grid, controls, cost, steps, step_cost, tau, dt, goal, rear_reach, limits, bounds, edges, footprint, radius,
+                 W, d, reach):
+    """The least lookahead value at a pose among the ``steps`` whose step of ``dt`` is clear
     (``inf`` if none is); ``-inf`` where the pose's clearance proves every such step clear, as
     then the lookahead's choice is one. The lookahead holds a control for a few scheme steps,
     the env for ``dt``: a control can look best at a pose from which the env's step leads only
@@ -468,39 +483,37 @@ def onward_value(x, y, theta, u, grid, controls, cost, tau, dt, goal, rear_reach
     wall_clear = wall_clearance(x, y, cs, sn, bounds, footprint)
     obstacle_clear = obstacle_clearance(x, y, cs, sn, edges, footprint, radius)
     clear0 = min(wall_clear, obstacle_clear)
-    m = controls.shape[0]
-    fastest = 0.0
-    for c in range(m):
-        fastest = max(fastest, _body_speed(controls[c, 0], controls[c, 1], rear_reach, W))
-    if clear0 - fastest * dt > CONTACT:
+    if clear0 - _fastest(steps, rear_reach, W) * dt > CONTACT:
         return -np.inf
-    q = _lookaheads(x, y, theta, u, grid, tau, clear0, rear_reach, limits, goal, controls, cost, bounds, edges, footprint, radius, W, d,
-                    reach)
+    m = steps.shape[0]  # beside obstacles: every step, as expert_control weighs them there
+    q = _lookaheads(x, y, theta, u, grid, tau, clear0, rear_reach, limits, goal, controls, cost, steps, step_cost, m, bounds, edges,
+                    footprint, radius, W, d, reach)
     order = np.argsort(q, kind="mergesort")
     for n in range(m):
         c = order[n]
         if not q[c] < REACHABLE:
             break
-        if _step_clear(x, y, theta, controls[c, 0], controls[c, 1], dt, wall_clear, obstacle_clear, rear_reach, bounds, edges, footprint,
+        if _step_clear(x, y, theta, steps[c, 0], steps[c, 1], dt, wall_clear, obstacle_clear, rear_reach, bounds, edges, footprint,
                        radius, W, d, reach):
             return q[c]
     return np.inf
 
 
 @njit(cache=True, inline="always")
-def _checked_clear(state, c, x, y, theta, dt, wall_clear, obstacle_clear, rear_reach, controls, bounds, edges, footprint, radius, W, d,
+def _checked_clear(state, c, x, y, theta, dt, wall_clear, obstacle_clear, rear_reach, steps, bounds, edges, footprint, radius, W, d,
                    reach):
-    """:func:`_step_clear` for control ``c``, worked out once per pose (``state[c]``: 0 not yet,
+    """:func:`_step_clear` for ``steps[c]``, worked out once per pose (``state[c]``: 0 not yet,
     1 clear, 2 collides)."""
     if state[c] == 0:
-        state[c] = 1 if _step_clear(x, y, theta, controls[c, 0], controls[c, 1], dt, wall_clear, obstacle_clear, rear_reach, bounds, edges,
+        state[c] = 1 if _step_clear(x, y, theta, steps[c, 0], steps[c, 1], dt, wall_clear, obstacle_clear, rear_reach, bounds, edges,
                                     footprint, radius, W, d, reach) else 2
     return state[c] == 1
 
 
 @njit(parallel=True, cache=True)
 def expert_controls(states, goal_ids, previous_v, previous_w, has_previous, recent, n_recent, us, grid, controls, cost, tau, hysteresis,
-                    dt, goals, targets, offsets, between, handovers, candidates, dubins, bounds, edges, footprint, radius, W, d, reach):
+                    dt, goals, targets, offsets, between, handovers, candidates, steps, step_cost, dubins, bounds, edges, footprint, radius, W,
+                    d, reach):
     """:func:`expert_control` for each row of ``states`` ``(n, 3)``, in parallel, in one call for
     every goal: row ``i`` drives to goal ``g = goal_ids[i]``, whose value function is ``us[g]``
     (a typed list) and whose ``goal``, ``targets``, ``offsets``, ``between`` and ``handover``
@@ -513,6 +526,6 @@ def expert_controls(states, goal_ids, previous_v, previous_w, has_previous, rece
         v, w = expert_control(states[i, 0], states[i, 1], states[i, 2], previous_v[i], previous_w[i], has_previous[i], recent[i],
                               n_recent[i], us[g], grid,
                               controls, cost, tau, hysteresis, dt, goals[g], targets[g], offsets[g], between[g], handovers[g],
-                              candidates, dubins, bounds, edges, footprint, radius, W, d, reach)
+                              candidates, steps, step_cost, dubins, bounds, edges, footprint, radius, W, d, reach)
         out[i, 0], out[i, 1] = v, w
     return out

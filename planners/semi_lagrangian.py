@@ -66,7 +66,9 @@ GHOST_SHRINK = 0.5
 STEPS = (1.0, 0.5, 0.25)
 # Each update backs up every control's step and its multiples up to this many (solve's default):
 # a longer step follows the exact flow past an obstacle where a chain of short ones interpolates.
-BACKUP_STEPS = 3
+# Four, not three, take the narrow spot's blocked starts to p90 1.008 of the best path known
+# (three: 1.024), at a quarter more time per solve (docs/bench/truth.md).
+BACKUP_STEPS = 4
 # At most this many re-sweeps of the slow nodes (see SemiLagrangian) after each pass.
 THIN_REPEATS = 50
 # The nodes a pass moved are re-swept among themselves once they are at most this share.

@@ -34,7 +34,7 @@ from .workspace import Workspace
 
 SCHEMES = ("semi_lagrangian", "paper")
 # Raised whenever a solve with the same arguments gives different numbers (cached files are keyed by it).
-SOLVER_VERSION = 15
+SOLVER_VERSION = 16
 # The "large number" admissible nodes start from, and the value above which a node counts as
 # unreachable: stencils that mix in the large number stay far above any true time.
 LARGE = 1e6
@@ -101,11 +101,11 @@ def solve(
         Semi-Lagrangian: each update takes the least over each control's step and its multiples
         up to this many (the expert's lookahead takes 1 to 3): a longer step follows the exact
         flow past an obstacle where a chain of short ones interpolates at every cell, mixing
-        corners the car cannot reach alike. Default ``BACKUP_STEPS`` (3): against 1, the blocked
-        starts of the maps and the post and bar went from p90 1.016-1.047 to 1.005-1.017 of the
-        best path known (``benchmarks/bench_truth.py``, 50 random starts each) at 1.8 times
-        the time per pass (the solve 1.5-1.6 times: fewer passes), free space at 101 x 101 x 72
-        and the parking slot at 161 x 161 x 96. Only 1 with ``"paper"``.
+        corners the car cannot reach alike. Default ``BACKUP_STEPS`` (4): against 1, the blocked
+        starts of the maps and the post and bar went from p90 1.016-1.047 to 1.005-1.010 of the
+        best path known (``benchmarks/bench_truth.py``, 50 random starts each) at about twice
+        the time per pass, free space at 101 x 101 x 72 and the parking slot at 161 x 161 x 96.
+        Only 1 with ``"paper"``.
     factor_horizon : float, optional
         Semi-Lagrangian: at the nodes not seeded whose free-space time ``u0`` to the goal is at
         most this, interpolate ``u - u0`` instead of ``u`` (``u0`` exact at each foot) and try

@@ -157,20 +157,21 @@ class ValueFunction:
         return np.stack(np.broadcast_arrays(*parts), axis=-1)
 
     # -- controls ------------------------------------------------------------------------------
-    def lookahead_values(self, x, y, theta) -> np.ndarray:
+    def lookahead_values(self, x, y, theta, controls=None) -> np.ndarray:
         """``min_h [h L_c + u(Phi_c(s, h))]`` over ``h = tau, 2 tau, 3 tau`` for every control
-        ``c`` (``L_c`` its running cost, 1 for time), a horizon counting only while every foot
-        up to it is clear (one inside an obstacle would read the ghosts' values), shape
-        ``(..., n_controls)``."""
+        ``c`` (``L_c`` its running cost, 1 for time) of ``controls`` (default: the control set),
+        a horizon counting only while every foot up to it is clear (one inside an obstacle would
+        read the ghosts' values), shape ``(..., n_controls)``."""
         states = np.stack(np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (x, y, theta))), axis=-1)
-        controls = self.car.control_set
+        controls = self.car.control_set if controls is None else np.asarray(controls, dtype=float)
+        rate = running_cost(controls, self.energy_weight)
         best = np.full(states.shape[:-1] + (len(controls),), np.inf)
         clear = np.ones(best.shape, dtype=bool)
         for n in range(1, LOOKAHEAD_STEPS + 1):
             h = n * self.lookahead
             feet = self.car.flow(states[..., None, :], controls, h)
             clear &= ~self.problem.collides(feet[..., 0], feet[..., 1], feet[..., 2])
-            q = h * self.cost_rate + self.time_to_go(feet[..., 0], feet[..., 1], feet[..., 2], check_collision=False)
+            q = h * rate + self.time_to_go(feet[..., 0], feet[..., 1], feet[..., 2], check_collision=False)
             best = np.where(clear, np.minimum(best, q), best)
         return best
 
@@ -197,15 +198,16 @@ class ValueFunction:
             return np.nan_to_num(np.stack([v, w], axis=-1))
         raise ValueError(f"method must be 'lookahead' or 'sign', got {method!r}")
 
-    def choose(self, q: np.ndarray, previous=None, hysteresis: float = 0.1) -> np.ndarray:
-        """The control with the least lookahead value ``q`` (one pose, ``(n_controls,)``).
+    def choose(self, q: np.ndarray, previous=None, hysteresis: float = 0.1, controls=None) -> np.ndarray:
+        """The control of ``controls`` (default: the control set) with the least lookahead value
+        ``q`` (one pose, ``(n_controls,)``).
 
         Given the ``previous`` control: reversing costs no time in this model, so near-ties
         would make the car dither between directions; the best control driving in
         ``previous``'s direction is kept if it is within ``hysteresis`` lookahead steps' worth
         of time-to-go of the best.
         """
-        controls = self.car.control_set
+        controls = self.car.control_set if controls is None else np.asarray(controls, dtype=float)
         best = int(np.argmin(q))
         direction = 0.0 if previous is None else np.sign(previous[0])
         signs = np.sign(controls[:, 0])
@@ -224,6 +226,19 @@ class ValueFunction:
         clear = self.problem.motion_clear(state, controls, dt)
         return clear, self.car.flow(state, controls, dt)
 
+    def steps_proven_clear(self, state, dt: float) -> bool:
+        """Whether the pose's clearance proves every step of ``dt`` from it clear: no point of
+        the body moves faster than ``|v| + W |omega|`` times its distance from the rear axle."""
+        steps = self.car.step_controls
+        fastest = np.max(np.abs(steps[:, 0]) + self.car.W * np.abs(steps[:, 1]) * self.car.reach)
+        return bool(self.problem.clearance(*state) - fastest * dt > CONTACT)
+
+    def step_controls(self, state, dt: float) -> np.ndarray:
+        """The controls the lookahead weighs at ``state`` for a step of ``dt``: the control set
+        where :meth:`steps_proven_clear`, else the car's :attr:`~planners.car.Car.step_controls`:
+        beside obstacles a step's switching time decides whether the car fits."""
+        return self.car.control_set if self.steps_proven_clear(state, dt) else self.car.step_controls
+
     def safe_control(self, state, dt: float, previous=None, hysteresis: float = 0.1, recent=None) -> np.ndarray:
         """The lookahead control (:meth:`choose`) among those whose step of ``dt`` is
         collision-free: between nodes the footprint can clip a corner that the grid's values do
@@ -239,11 +254,12 @@ class ValueFunction:
         (:func:`planners.policy.expert_control`) makes the same choice.
         """
         state = np.asarray(state, dtype=float)
-        controls = self.car.control_set
+        controls = self.step_controls(state, dt)
+        rate = running_cost(controls, self.energy_weight)
         clear, end = self.step_clear(state, controls, dt)
         if not clear.any():
             return np.zeros(2)
-        q = np.where(clear, self.lookahead_values(*state), np.inf)
+        q = np.where(clear, self.lookahead_values(*state, controls=controls), np.inf)
         back = np.zeros(len(controls), dtype=bool)
         if recent is not None and len(recent):
             gap = np.abs(end[:, None, :] - np.asarray(recent, dtype=float)[None, :, :])
@@ -256,29 +272,27 @@ class ValueFunction:
             if weighed[pick]:
                 break
             weighed[pick] = True
-            onward = dt * self.cost_rate[pick] + self.onward_value(end[pick], dt)
+            onward = dt * rate[pick] + self.onward_value(end[pick], dt)
             if not onward > q[pick] + TRAP_MARGIN * dt:
                 break
             q[pick] = onward
         if np.isfinite(q).any():
             if (np.isfinite(q) & ~back).any():
                 q = np.where(back, np.inf, q)
-            return self.choose(q, previous, hysteresis)
+            return self.choose(q, previous, hysteresis, controls)
         q = np.where(clear, self.time_to_go(end[:, 0], end[:, 1], end[:, 2], check_collision=False), np.inf)
         return controls[np.argmin(q)] if np.isfinite(q).any() else controls[np.argmax(clear)]
 
     def onward_value(self, state, dt: float) -> float:
-        """The least lookahead value at ``state`` among the controls whose step of ``dt`` is
-        collision-free (``inf`` if none is); ``-inf`` where the pose's clearance proves every
-        step clear (no point of the body moves faster than ``|v| + W |omega|`` times its distance
-        from the rear axle)."""
+        """The least lookahead value at ``state`` among the :meth:`step_controls` whose step of
+        ``dt`` is collision-free (``inf`` if none is); ``-inf`` where the pose's clearance proves
+        every step clear (then those are the control set)."""
         state = np.asarray(state, dtype=float)
-        controls = self.car.control_set
-        fastest = np.max(np.abs(controls[:, 0]) + self.car.W * np.abs(controls[:, 1]) * self.car.reach)
-        if self.problem.clearance(*state) - fastest * dt > CONTACT:
+        if self.steps_proven_clear(state, dt):
             return -np.inf
+        controls = self.car.step_controls
         clear, _ = self.step_clear(state, controls, dt)
-        q = np.where(clear, self.lookahead_values(*state), np.inf)
+        q = np.where(clear, self.lookahead_values(*state, controls=controls), np.inf)
         return float(q.min())
 
     def handover_target(self, state, radius: float) -> np.ndarray | None:

@@ -76,8 +76,10 @@ def test_numba_policy_far_from_the_goal_is_the_value_functions_safe_control(env_
     the narrow spot (on coarser grids than their own: the two must agree on any), each with a
     previous action and the pose it came from: the same control every time. The rules they
     share are exercised: a step back to where the car came from is left out while another is
-    open, and a step whose end leaves more than TRAP_MARGIN steps above its lookahead value
-    (found here from the value function's public parts) is valued again."""
+    open, a step whose end leaves more than TRAP_MARGIN steps above its lookahead value
+    (found here from the value function's public parts) is valued again, and beside obstacles
+    the turning rates between the control set's are weighed (and taken)."""
+    from planners import running_cost
     from planners.policy import expert_control
     from planners.value_function import TRAP_MARGIN
 
@@ -87,22 +89,27 @@ def test_numba_policy_far_from_the_goal_is_the_value_functions_safe_control(env_
     vf = base.value_function(0)
     args = expert.policy_args(0)
     rng = np.random.default_rng(11)
-    controls, quarter = vf.car.control_set, 0.25 * np.array(vf.grid.spacing)
+    quarter = 0.25 * np.array(vf.grid.spacing)
     (x0, x1), (y0, y1) = vf.grid.xlim, vf.grid.ylim
-    checked = reversed_cases = traps = avoided = 0
+    checked = reversed_cases = traps = avoided = between = 0
     while checked < 200:
         s = np.array([rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(-np.pi, np.pi)])
         if not vf.problem.admissible(*s) or free_space_time(vf.car, s, vf.goal.pose) < 0.4 or not np.isfinite(vf.time_to_go(*s)):
             continue
-        previous = controls[rng.integers(8)] if rng.uniform() < 0.5 else None
+        previous = vf.car.control_set[rng.integers(8)] if rng.uniform() < 0.5 else None
         pv, pw = (0.0, 0.0) if previous is None else previous
         # the pose the car came from (the previous action, run backwards)
         recent = np.array([vf.car.flow(s, -previous, base.dt)]) if previous is not None else np.zeros((0, 3))
         ours = np.array(expert_control(*s, pv, pw, previous is not None, recent if len(recent) else np.zeros((1, 3)), len(recent), *args))
         theirs = vf.safe_control(s, base.dt, previous, expert.hysteresis, recent=recent)
         np.testing.assert_array_equal(ours, theirs, err_msg=str(s))
+        # the control set where every step is proven clear, else also the turning rates between
+        controls = vf.car.control_set if vf.steps_proven_clear(s, base.dt) else vf.car.step_controls
+        assert len(vf.car.step_controls) > len(vf.car.control_set)
+        between += not any(np.array_equal(ours, c) for c in vf.car.control_set)
+        rate = running_cost(controls)
         clear, ends = vf.step_clear(s, controls, base.dt)
-        q = np.where(clear, vf.lookahead_values(*s), np.inf)
+        q = np.where(clear, vf.lookahead_values(*s, controls=controls), np.inf)
         if len(recent):
             gap = np.abs(ends - recent[0])
             gap[:, 2] = np.abs((gap[:, 2] + np.pi) % (2 * np.pi) - np.pi)
@@ -110,7 +117,7 @@ def test_numba_policy_far_from_the_goal_is_the_value_functions_safe_control(env_
             reversed_cases += bool(np.isfinite(q[back]).any() and np.isfinite(q[~back]).any())
         if np.isfinite(q).any():
             best = int(np.argmin(q))
-            valued = base.dt * vf.cost_rate[best] + vf.onward_value(ends[best], base.dt)
+            valued = base.dt * rate[best] + vf.onward_value(ends[best], base.dt)
             if valued > q[best] + TRAP_MARGIN * base.dt:
                 traps += 1
                 if previous is None:
@@ -120,12 +127,12 @@ def test_numba_policy_far_from_the_goal_is_the_value_functions_safe_control(env_
                     if not np.array_equal(ours, controls[best]):
                         avoided += 1
                     else:
-                        assert all(base.dt * vf.cost_rate[c] + vf.onward_value(ends[c], base.dt) > q[c] + TRAP_MARGIN * base.dt
+                        assert all(base.dt * rate[c] + vf.onward_value(ends[c], base.dt) > q[c] + TRAP_MARGIN * base.dt
                                    for c in below), str(s)
         checked += 1
     assert reversed_cases > 0
     if env_id == "HJCarNarrowSpot-v0":
-        assert traps > 0 and avoided > 0, (traps, avoided)
+        assert traps > 0 and avoided > 0 and between > 0, (traps, avoided, between)
 
 
 def test_numba_policy_ends_the_step_in_the_goal_set_where_it_can():
@@ -232,7 +239,7 @@ def test_the_hand_over_searches_only_where_the_value_allows_a_clear_manoeuvre_an
 
     env = gym.make("HJCarParallelParking-v0", grid_shape=(81, 81, 48))
     expert = HJExpert(env)
-    (u, grid, _, _, _, _, _, goal, targets, offsets, between, handover, _, dubins, *rule) = expert.policy_args(0)
+    (u, grid, _, _, _, _, _, goal, targets, offsets, between, handover, _, _, _, dubins, *rule) = expert.policy_args(0)
     spared = found = 0
     for seed in range(4):
         obs, _ = env.reset(seed=seed)
