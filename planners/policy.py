@@ -400,9 +400,10 @@ def expert_control(x, y, theta, previous_v, previous_w, has_previous, recent, n_
             break
         weighed[pick] = True
         ex1, ey1, et1 = flow_pose(x, y, theta, steps[pick, 0], steps[pick, 1], dt, W, d)
-        onward = dt * step_cost[pick] + onward_value(ex1, ey1, et1, u, grid, controls, cost, steps, step_cost, tau, dt, goal, rear_reach,
-                                                     limits, bounds, edges, footprint, radius, W, d, reach)
-        if not onward > q[pick] + TRAP_MARGIN * dt:
+        lead, bound = dt * step_cost[pick], q[pick] + TRAP_MARGIN * dt
+        onward = lead + onward_value(ex1, ey1, et1, u, grid, controls, cost, steps, step_cost, tau, dt, goal, rear_reach, limits, bounds,
+                                     edges, footprint, radius, W, d, reach, lead, bound, pick)
+        if not onward > bound:
             break
         q[pick] = onward
     order = np.argsort(q, kind="mergesort")
@@ -472,13 +473,18 @@ def _lookaheads(x, y, theta, u, grid, tau, clear0, rear_reach, limits, goal, con
 
 @njit(cache=True)
 def onward_value(x, y, theta, u, grid, controls, cost, steps, step_cost, tau, dt, goal, rear_reach, limits, bounds, edges, footprint, radius,
-                 W, d, reach):
+                 W, d, reach, lead, bound, first):
     """The least lookahead value at a pose among the ``steps`` whose step of ``dt`` is clear
     (``inf`` if none is); ``-inf`` where the pose's clearance proves every such step clear, as
     then the lookahead's choice is one. The lookahead holds a control for a few scheme steps,
     the env for ``dt``: a control can look best at a pose from which the env's step leads only
     to a pose where every step but reversing collides. ``rear_reach``, ``limits``: the
-    footprint's and the controls' constants, as :func:`expert_control` works them out."""
+    footprint's and the controls' constants, as :func:`expert_control` works them out.
+
+    The caller asks only whether ``lead`` plus the value exceeds ``bound``: the steps are tried
+    ``steps[first]`` first (the control that brought the car here, which mostly carries on),
+    and the first clear one whose ``lead`` plus value does not is returned as it is, with no
+    other lookahead worked out. Where every clear step's does, the value is the least."""
     cs, sn = math.cos(theta), math.sin(theta)
     wall_clear = wall_clearance(x, y, cs, sn, bounds, footprint)
     obstacle_clear = obstacle_clearance(x, y, cs, sn, edges, footprint, radius)
@@ -486,15 +492,23 @@ def onward_value(x, y, theta, u, grid, controls, cost, steps, step_cost, tau, dt
     if clear0 - _fastest(steps, rear_reach, W) * dt > CONTACT:
         return -np.inf
     m = steps.shape[0]  # beside obstacles: every step, as expert_control weighs them there
-    q = _lookaheads(x, y, theta, u, grid, tau, clear0, rear_reach, limits, goal, controls, cost, steps, step_cost, m, bounds, edges,
-                    footprint, radius, W, d, reach)
-    order = np.argsort(q, kind="mergesort")
+    q = np.empty(m)
+    state = np.zeros(m, np.int8)
     for n in range(m):
-        c = order[n]
+        c = first if n == 0 else n - 1 if n <= first else n  # first, then the rest in order
+        v, w = steps[c, 0], steps[c, 1]
+        q[c] = _lookahead(x, y, theta, v, w, step_cost[c], u, grid, tau, clear0, _body_speed(v, w, rear_reach, W), goal, controls, cost,
+                          limits, bounds, edges, footprint, radius, W, d, reach)
+        if q[c] < REACHABLE and not lead + q[c] > bound and _checked_clear(state, c, x, y, theta, dt, wall_clear, obstacle_clear,
+                                                                          rear_reach, steps, bounds, edges, footprint, radius, W, d, reach):
+            return q[c]
+    ranked = np.argsort(q, kind="mergesort")
+    for n in range(m):
+        c = ranked[n]
         if not q[c] < REACHABLE:
             break
-        if _step_clear(x, y, theta, steps[c, 0], steps[c, 1], dt, wall_clear, obstacle_clear, rear_reach, bounds, edges, footprint,
-                       radius, W, d, reach):
+        if _checked_clear(state, c, x, y, theta, dt, wall_clear, obstacle_clear, rear_reach, steps, bounds, edges, footprint, radius, W, d,
+                          reach):
             return q[c]
     return np.inf
 
