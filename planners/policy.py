@@ -15,9 +15,10 @@ Two regimes, as :class:`agents.expert.HJExpert` documents them:
 * **Elsewhere**: the lookahead minimiser on the value function, ``min_h [h c + u(flow(s, c,
   h))]`` over ``h = tau, 2 tau, 3 tau`` while each foot is clear, for each control ``c`` whose
   step is collision-free (the control set; beside obstacles, where a step may come within
-  ``CONTACT``, also full speed at the turning rates between, :attr:`~planners.car.Car.step_controls`:
-  the slot's mouth is entered aligned at rates the corners of the box miss), with hysteresis against reversing on near-ties, and never a step that
-  ends where the car has been in its last few steps (within a quarter cell) while another is
+  ``CONTACT``, also full speed at the turning rates between,
+  :attr:`~planners.car.Car.step_controls`: the slot's mouth is entered aligned at rates the
+  corners of the box miss), with hysteresis against reversing on near-ties, and never a step
+  that ends where the car has been in its last few steps (within a quarter cell) while another is
   available: the exact reverse of the last step would undo it and, the policy being
   deterministic, repeat forever; on an interpolated value function the greedy choice can also
   dither in longer loops (in the narrow spot, left and right turns in turn for 90 steps).
@@ -111,8 +112,8 @@ def _path_controls(x, y, theta, gx, gy, gtheta, dubins, W, d, dt):
 @njit(cache=True)
 def _lookahead(x, y, theta, v, w, rate, u, grid, tau, clear0, speed, goal, controls, cost, limits, bounds, edges, footprint, radius, W, d,
                reach):
-    """``min_h [h rate + u(flow(s, c, h))]`` for control ``c = (v, w)`` of running cost ``rate`` over the lookahead
-    horizons while each foot is clear (``>= REACHABLE`` where no foot is reachable): a foot inside
+    """``min_h [h rate + u(flow(s, c, h))]`` for control ``c = (v, w)`` of running cost ``rate``
+    over the lookahead horizons while each foot is clear (``>= REACHABLE`` where no foot is reachable): a foot inside
     an obstacle would read the ghosts' values (see :mod:`planners.semi_lagrangian`); ``u`` at a
     foot as :func:`planners.time_to_go.value_at` gives it. ``clear0``: the pose's clearance;
     ``speed``: the body's under the control (see :func:`_body_speed`): a foot is clear without a

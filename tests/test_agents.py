@@ -103,9 +103,7 @@ def test_numba_policy_far_from_the_goal_is_the_value_functions_safe_control(env_
         ours = np.array(expert_control(*s, pv, pw, previous is not None, recent if len(recent) else np.zeros((1, 3)), len(recent), *args))
         theirs = vf.safe_control(s, base.dt, previous, expert.hysteresis, recent=recent)
         np.testing.assert_array_equal(ours, theirs, err_msg=str(s))
-        # the control set where every step is proven clear, else also the turning rates between
-        controls = vf.car.control_set if vf.steps_proven_clear(s, base.dt) else vf.car.step_controls
-        assert len(vf.car.step_controls) > len(vf.car.control_set)
+        controls = vf.step_controls(s, base.dt)  # beside obstacles also the turning rates between
         between += not any(np.array_equal(ours, c) for c in vf.car.control_set)
         rate = running_cost(controls)
         clear, ends = vf.step_clear(s, controls, base.dt)
