@@ -283,6 +283,47 @@ def test_result_does_not_depend_on_thread_count(car, scheme):
     np.testing.assert_allclose(one.values[finite], two.values[finite], atol=1e-5)
 
 
+@pytest.mark.parametrize("scene", ["post_and_bar", "narrow_spot"])
+def test_solve_setup_is_the_same_to_the_bit_on_one_thread_and_on_two(car, scene):
+    """The setup's parallel loops (the admissible mask, the seeded values, the steps checked
+    beside walls, the free-space times and corrections of the factored nodes) take their rows in
+    interleaved blocks (planners.parallel): each row is worked out alone, so one thread and two
+    give the same arrays, to the bit, on a point goal beside obstacles and on a map's goal set."""
+    import numba
+
+    from hjenv.maps import load_map
+    from planners.car import running_cost
+    from planners.seeding import initial_values
+    from planners.semi_lagrangian import SemiLagrangian
+    from planners.solver import FACTOR_HORIZON
+
+    if numba.config.NUMBA_NUM_THREADS < 2:
+        pytest.skip("needs two threads")
+    if scene == "post_and_bar":
+        bar = ((0.3, 0.59), (0.7, 0.59), (0.7, 0.61), (0.3, 0.61))
+        post = ((0.36, 0.49), (0.38, 0.49), (0.38, 0.51), (0.36, 0.51))
+        problem, grid = Problem(car, Workspace(obstacles=(post, bar)), Goal(*GOAL)), Grid((41, 41, 24))
+    else:
+        sc = load_map(scene)
+        problem, grid = Problem(car, sc.workspace(), Goal(*sc.goals[0], 0.02, 0.1)), sc.grid((41, 39, 24))
+    previous = numba.get_num_threads()
+    arrays = []
+    try:
+        for threads in (1, 2):
+            numba.set_num_threads(threads)
+            mask = problem.admissible_mask(grid)
+            state = SemiLagrangian(problem, grid, mask, running_cost(car.control_set, 0.0), 2.0, True, threads, 1e-6, 1e6, 1e3)
+            initial_values(problem, grid, mask, *state.node_views(), FACTOR_HORIZON if problem.goal.is_point else 0.5)
+            factored = state.factor(problem, FACTOR_HORIZON if problem.goal.is_point else 0.0)
+            arrays.append((mask, state.blocked, state.u, state.fixed, state.corr, state.u0, factored))
+    finally:
+        numba.set_num_threads(previous)
+    one, two = arrays
+    assert one[1].any() and (one[2] < 1e3).any() and (scene != "post_and_bar" or one[6] > 0)  # steps blocked, nodes seeded, factored
+    for a, b in zip(one, two):
+        assert np.array_equal(a, b, equal_nan=True)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("scenario_name", ["free", "parallel_parking"])
 def test_paper_scheme_values_do_not_depend_on_the_sweep_order(car, scenario_name, monkeypatch):
