@@ -27,8 +27,6 @@ import shapely
 from numba import njit, prange, types
 from numba.extending import overload
 
-from .parallel import interleaved_blocks
-
 # Closer than this counts as contact: a motion that grazes an obstacle within a micrometre is
 # treated as touching it (and conservative advancement cannot reach zero clearance).
 CONTACT = 1e-6
@@ -724,11 +722,9 @@ def admissible_slices(xg, yg, theta, bounds, edges, footprint, radius):
     ``CONTACT``)."""
     nt, nx, ny = theta.shape[0], xg.shape[0], yg.shape[0]
     out = np.empty((nt, nx, ny), dtype=np.bool_)
-    blocks = interleaved_blocks(nt * nx)
-    for block in prange(blocks):
-        for kk in range(block, nt * nx, blocks):
-            k = kk // nx
-            i = kk % nx
-            for j in range(ny):
-                out[k, i, j] = clearance(xg[i], yg[j], theta[k], bounds, edges, footprint, radius) > CONTACT
+    for kk in prange(nt * nx):
+        k = kk // nx
+        i = kk % nx
+        for j in range(ny):
+            out[k, i, j] = clearance(xg[i], yg[j], theta[k], bounds, edges, footprint, radius) > CONTACT
     return out

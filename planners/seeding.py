@@ -15,7 +15,6 @@ from numba import njit, prange
 
 from .geometry import collides, first_contact, flow_pose, paths_clear
 from .goal import in_goal_set
-from .parallel import interleaved_blocks
 from .reeds_shepp import (DUBINS_WORDS, N_CANDIDATES, RS_WORDS, TIE, TRIANGLE_SLACK, dubins_path, free_time_bound, least_open,
                           rear_axle_spread, reeds_shepp_candidate, reeds_shepp_ties, relative_pose, segment_control,
                           target_distances, tighten)
@@ -43,6 +42,14 @@ ENTRY_BISECTIONS = 40
 # the cost of a clearance each, where the exact check of a blocked path near obstacles advances
 # in many short steps before it meets the obstacle (most paths seeding tries in a parking slot).
 PROBES = 7
+# seed_clear_paths takes its rows in chunks of SEED_CHUNK consecutive rows, dealt out in turn to
+# SEED_BLOCKS blocks: the rows within the horizon, which cost the most, lie together, and split
+# into one contiguous range per thread (a parallel loop's default) one thread got most of them
+# (the narrow spot's seeding ran 1.5 times as fast on two threads as on one, 1.9 times dealt out
+# so). Consecutive rows keep the memory they read together; each row is worked out alone, so the
+# values are the same to the bit on any number of threads.
+SEED_CHUNK = 8
+SEED_BLOCKS = 64
 
 @njit(cache=True)
 def _segment_clear(x, y, theta, letter, length, bounds, edges, footprint, radius, W, d, reach):
@@ -198,42 +205,44 @@ def seed_clear_paths(u, fixed, xg, yg, theta, targets, between, horizon, fixed_w
     nt, nx, ny = u.shape
     m = targets.shape[0]
     rx0, ry0, spread = rear_axle_spread(targets, d)
-    counts = np.zeros(nt * nx, np.int64)
-    blocks = interleaved_blocks(nt * nx)
-    for block in prange(blocks):
-        for kk in range(block, nt * nx, blocks):
-            k = kk // nx
-            i = kk % nx
-            c, s = math.cos(theta[k]), math.sin(theta[k])
-            low = np.empty(m)
-            done = np.zeros(m, np.bool_)
-            for j in range(ny):
-                if fixed[k, i, j]:
-                    continue
-                if math.hypot(xg[i] - d * c - rx0, yg[j] - d * s - ry0) - spread > horizon + TRIANGLE_SLACK:
-                    continue
-                for q in range(m):
-                    low[q] = (free_time_bound(xg[i], yg[j], c, s, theta[k], targets[q, 0], targets[q, 1], targets[q, 2], W, d)
-                              - TRIANGLE_SLACK)
-                    done[q] = False
-                best = np.inf
-                while True:
-                    q, least = least_open(low, done)
-                    limit = min(horizon, best)
-                    if q < 0 or least > limit:
-                        break
-                    done[q] = True
-                    t, clear = free_path_time(xg[i], yg[j], theta[k], targets[q, 0], targets[q, 1], targets[q, 2], dubins,
-                                              limit, bounds, edges, footprint, radius, W, d, reach)
-                    if clear and t < best:
-                        best = t
-                    # where the search found no path within the limit, the limit bounds the time
-                    tighten(low, done, between, q, t if t < np.inf else limit)
-                if best < np.inf:
-                    if best < u[k, i, j]:
-                        u[k, i, j] = best
-                    fixed[k, i, j] = best <= fixed_within
-                    counts[kk] += 1
+    rows = nt * nx
+    counts = np.zeros(rows, np.int64)
+    chunks = (rows + SEED_CHUNK - 1) // SEED_CHUNK
+    for block in prange(SEED_BLOCKS):
+        for chunk in range(block, chunks, SEED_BLOCKS):
+            for kk in range(chunk * SEED_CHUNK, min(rows, (chunk + 1) * SEED_CHUNK)):
+                k = kk // nx
+                i = kk % nx
+                c, s = math.cos(theta[k]), math.sin(theta[k])
+                low = np.empty(m)
+                done = np.zeros(m, np.bool_)
+                for j in range(ny):
+                    if fixed[k, i, j]:
+                        continue
+                    if math.hypot(xg[i] - d * c - rx0, yg[j] - d * s - ry0) - spread > horizon + TRIANGLE_SLACK:
+                        continue
+                    for q in range(m):
+                        low[q] = (free_time_bound(xg[i], yg[j], c, s, theta[k], targets[q, 0], targets[q, 1], targets[q, 2], W, d)
+                                  - TRIANGLE_SLACK)
+                        done[q] = False
+                    best = np.inf
+                    while True:
+                        q, least = least_open(low, done)
+                        limit = min(horizon, best)
+                        if q < 0 or least > limit:
+                            break
+                        done[q] = True
+                        t, clear = free_path_time(xg[i], yg[j], theta[k], targets[q, 0], targets[q, 1], targets[q, 2], dubins,
+                                                  limit, bounds, edges, footprint, radius, W, d, reach)
+                        if clear and t < best:
+                            best = t
+                        # where the search found no path within the limit, the limit bounds the time
+                        tighten(low, done, between, q, t if t < np.inf else limit)
+                    if best < np.inf:
+                        if best < u[k, i, j]:
+                            u[k, i, j] = best
+                        fixed[k, i, j] = best <= fixed_within
+                        counts[kk] += 1
     return counts.sum()
 
 
@@ -326,21 +335,19 @@ def seed_entries(u, fixed, xg, yg, theta, goal, controls, horizon, bounds, edges
     speed, turn = reach_limits(controls, W, d)
     time = np.ones(controls.shape[0])  # the time-optimal problem's (seeding is not used with energy)
     counts = np.zeros(nt * nx, np.int64)
-    blocks = interleaved_blocks(nt * nx)
-    for block in prange(blocks):
-        for kk in range(block, nt * nx, blocks):
-            k = kk // nx
-            i = kk % nx
-            if abs((theta[k] - goal[2] + math.pi) % (2.0 * math.pi) - math.pi) - goal[4] > turn * horizon:
+    for kk in prange(nt * nx):
+        k = kk // nx
+        i = kk % nx
+        if abs((theta[k] - goal[2] + math.pi) % (2.0 * math.pi) - math.pi) - goal[4] > turn * horizon:
+            continue
+        for j in range(ny):
+            if fixed[k, i, j]:
                 continue
-            for j in range(ny):
-                if fixed[k, i, j]:
-                    continue
-                best = least_entry(xg[i], yg[j], theta[k], goal, controls, time, horizon, speed, turn, bounds, edges, footprint, radius,
-                                   W, d, reach)
-                if best < u[k, i, j]:
-                    u[k, i, j] = best
-                    counts[kk] += 1
+            best = least_entry(xg[i], yg[j], theta[k], goal, controls, time, horizon, speed, turn, bounds, edges, footprint, radius, W, d,
+                               reach)
+            if best < u[k, i, j]:
+                u[k, i, j] = best
+                counts[kk] += 1
     return counts.sum()
 
 

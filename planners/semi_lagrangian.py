@@ -45,7 +45,6 @@ from numba import njit, prange
 from .geometry import CONTACT, contact_from, flow_pose, inward_offsets, obstacle_clearance, penetration, wall_clearance
 from .grid import Grid
 from .interpolation import BIG, REACHABLE
-from .parallel import interleaved_blocks
 from .reeds_shepp import (N_CANDIDATES, TRIANGLE_SLACK, free_time_bound, least_open, length_limit, rear_axle_spread,
                           reeds_shepp_least, reeds_shepp_ties, relative_pose, target_distances, tighten)
 from .seeding import SET_RING, SET_SHRINK
@@ -500,54 +499,52 @@ def wall_steps(nodes, inadmissible, boxes, xg, yg, theta, controls, durations, p
     nc = controls.shape[0]
     n_controls = po.shape[2]
     blocked = np.zeros((n, nc + 1), np.bool_)
-    blocks = interleaved_blocks(n)
-    for block in prange(blocks):
-        for q in range(block, n, blocks):
-            k, i, j = nodes[q, 0], nodes[q, 1], nodes[q, 2]
-            x, y, th = xg[i], yg[j], theta[k]
-            ghost = inadmissible[k, i, j]
-            blocked[q, nc] = ghost
-            if not ghost:
-                # the node's clearances once for all its motions
-                cs, sn = math.cos(th), math.sin(th)
-                wall_clear = wall_clearance(x, y, cs, sn, bounds, footprint)
-                clear = -1.0  # not worked out yet
-                for b in range(n_controls):
-                    touch = _first_touch(boxes, i, j, k, b, po, pj, pk, pwx, pwy, pwt)
-                    longest = 0.0  # the longest step checked: one that passes a touching cell
-                    for c in range(b, nc, n_controls):
-                        if touch <= parts[c]:
-                            longest = max(longest, durations[c])
-                    contact = np.inf
-                    if longest > 0.0:
-                        if clear < 0.0:
-                            clear = obstacle_clearance(x, y, cs, sn, edges, footprint, radius)
-                        contact = contact_from(x, y, th, controls[b, 0], controls[b, 1], longest, wall_clear, clear, bounds, edges,
-                                               footprint, radius, W, d, reach)
-                    for c in range(b, nc, n_controls):
-                        blocked[q, c] = touch <= parts[c] and contact <= durations[c]
-                continue
-            # A ghost's step counts where the footprint, shrunk by just enough to clear the
-            # obstacle at the ghost, stays clear all along it: the ghost's value is that of a car a
-            # little smaller, which can drive along the edge it overlaps (a ghost beside an edge
-            # parallel to its heading would otherwise have to turn away first, and its too high
-            # value would lift the feet between it and the admissible nodes beside it).
-            shrink = penetration(x, y, th, bounds, edges, footprint, offsets, radius, shrink_limit, GHOST_MARGIN)
-            if shrink < 0.0:
-                blocked[q, :nc] = True
-                continue
-            small = footprint + (shrink + GHOST_MARGIN) * offsets  # (radius: the whole footprint's, a bound for it)
+    for q in prange(n):
+        k, i, j = nodes[q, 0], nodes[q, 1], nodes[q, 2]
+        x, y, th = xg[i], yg[j], theta[k]
+        ghost = inadmissible[k, i, j]
+        blocked[q, nc] = ghost
+        if not ghost:
+            # the node's clearances once for all its motions
             cs, sn = math.cos(th), math.sin(th)
-            wall_clear = wall_clearance(x, y, cs, sn, bounds, small)
-            clear = obstacle_clearance(x, y, cs, sn, edges, small, radius)
+            wall_clear = wall_clearance(x, y, cs, sn, bounds, footprint)
+            clear = -1.0  # not worked out yet
             for b in range(n_controls):
-                longest = 0.0
+                touch = _first_touch(boxes, i, j, k, b, po, pj, pk, pwx, pwy, pwt)
+                longest = 0.0  # the longest step checked: one that passes a touching cell
                 for c in range(b, nc, n_controls):
-                    longest = max(longest, durations[c])
-                contact = contact_from(x, y, th, controls[b, 0], controls[b, 1], longest, wall_clear, clear, bounds, edges, small,
-                                       radius, W, d, reach)
+                    if touch <= parts[c]:
+                        longest = max(longest, durations[c])
+                contact = np.inf
+                if longest > 0.0:
+                    if clear < 0.0:
+                        clear = obstacle_clearance(x, y, cs, sn, edges, footprint, radius)
+                    contact = contact_from(x, y, th, controls[b, 0], controls[b, 1], longest, wall_clear, clear, bounds, edges,
+                                           footprint, radius, W, d, reach)
                 for c in range(b, nc, n_controls):
-                    blocked[q, c] = contact <= durations[c]
+                    blocked[q, c] = touch <= parts[c] and contact <= durations[c]
+            continue
+        # A ghost's step counts where the footprint, shrunk by just enough to clear the
+        # obstacle at the ghost, stays clear all along it: the ghost's value is that of a car a
+        # little smaller, which can drive along the edge it overlaps (a ghost beside an edge
+        # parallel to its heading would otherwise have to turn away first, and its too high
+        # value would lift the feet between it and the admissible nodes beside it).
+        shrink = penetration(x, y, th, bounds, edges, footprint, offsets, radius, shrink_limit, GHOST_MARGIN)
+        if shrink < 0.0:
+            blocked[q, :nc] = True
+            continue
+        small = footprint + (shrink + GHOST_MARGIN) * offsets  # (radius: the whole footprint's, a bound for it)
+        cs, sn = math.cos(th), math.sin(th)
+        wall_clear = wall_clearance(x, y, cs, sn, bounds, small)
+        clear = obstacle_clearance(x, y, cs, sn, edges, small, radius)
+        for b in range(n_controls):
+            longest = 0.0
+            for c in range(b, nc, n_controls):
+                longest = max(longest, durations[c])
+            contact = contact_from(x, y, th, controls[b, 0], controls[b, 1], longest, wall_clear, clear, bounds, edges, small,
+                                   radius, W, d, reach)
+            for c in range(b, nc, n_controls):
+                blocked[q, c] = contact <= durations[c]
     return blocked
 
 
@@ -650,16 +647,14 @@ def free_times(fixed, xg, yg, theta, targets, between, W, d, horizon):
     target = np.full(shape, -1, np.int16)  # up to 32767 targets
     which = np.full(shape, -1, np.int8)
     rx0, ry0, spread = rear_axle_spread(targets, d)
-    blocks = interleaved_blocks(nt * nx)
-    for block in prange(blocks):
-        for kk in range(block, nt * nx, blocks):
-            k = kk // nx
-            i = kk % nx
-            c, s = math.cos(theta[k]), math.sin(theta[k])
-            for j in range(ny):
-                if fixed[k, i, j] or math.hypot(xg[i] - d * c - rx0, yg[j] - d * s - ry0) - spread > horizon + TRIANGLE_SLACK:
-                    continue
-                out[k, i, j], target[k, i, j], which[k, i, j] = _time_to_targets(xg[i], yg[j], theta[k], targets, between, W, d, horizon)
+    for kk in prange(nt * nx):
+        k = kk // nx
+        i = kk % nx
+        c, s = math.cos(theta[k]), math.sin(theta[k])
+        for j in range(ny):
+            if fixed[k, i, j] or math.hypot(xg[i] - d * c - rx0, yg[j] - d * s - ry0) - spread > horizon + TRIANGLE_SLACK:
+                continue
+            out[k, i, j], target[k, i, j], which[k, i, j] = _time_to_targets(xg[i], yg[j], theta[k], targets, between, W, d, horizon)
     return out, target, which
 
 
@@ -686,11 +681,9 @@ def free_times_at_feet(u0, target, which, rows, walls, blocked, xg, yg, theta, t
                         for t in (t0, t1):
                             needed[t, a0, b0] = needed[t, a0, b1] = needed[t, a1, b0] = needed[t, a1, b1] = True
     nodes = np.argwhere(needed & (target < 0))
-    blocks = interleaved_blocks(nodes.shape[0])
-    for block in prange(blocks):
-        for n in range(block, nodes.shape[0], blocks):
-            k, i, j = nodes[n, 0], nodes[n, 1], nodes[n, 2]
-            u0[k, i, j], target[k, i, j], which[k, i, j] = _time_to_targets(xg[i], yg[j], theta[k], targets, between, W, d, np.inf)
+    for n in prange(nodes.shape[0]):
+        k, i, j = nodes[n, 0], nodes[n, 1], nodes[n, 2]
+        u0[k, i, j], target[k, i, j], which[k, i, j] = _time_to_targets(xg[i], yg[j], theta[k], targets, between, W, d, np.inf)
     return nodes.shape[0]
 
 
@@ -715,50 +708,48 @@ def factor_corrections(u0, target, which, rows, walls, blocked, cost, xg, yg, th
     dx = xg[1] - xg[0]
     dy = yg[1] - yg[0]
     dt = theta[1] - theta[0]
-    blocks = interleaved_blocks(nt * nx)
-    for block in prange(blocks):
-        for kk in range(block, nt * nx, blocks):
-            k = kk // nx
-            i = kk % nx
-            chosen = np.zeros(targets.shape[0], np.bool_)
-            for j in range(ny):
-                r = rows[k, i, j]
-                if r < 0:
+    for kk in prange(nt * nx):
+        k = kk // nx
+        i = kk % nx
+        chosen = np.zeros(targets.shape[0], np.bool_)
+        for j in range(ny):
+            r = rows[k, i, j]
+            if r < 0:
+                continue
+            w_row = walls[k, i, j]
+            for c in range(nc):
+                if w_row >= 0 and blocked[w_row, c]:
                     continue
-                w_row = walls[k, i, j]
-                for c in range(nc):
-                    if w_row >= 0 and blocked[w_row, c]:
+                inside, a0, a1, b0, b1, t0, t1, fx, fy, ft = _foot_cell(i, j, k, c, oi, oj, ok, wx, wy, wt, nx, ny, nt)
+                if not inside:
+                    continue
+                g = 0.0
+                candidates = 0  # a bit per candidate
+                chosen[:] = False
+                for q in range(8):
+                    w = (fx if q & 1 else 1.0 - fx) * (fy if q & 2 else 1.0 - fy) * (ft if q & 4 else 1.0 - ft)
+                    t = t1 if q & 4 else t0
+                    a = a1 if q & 1 else a0
+                    b = b1 if q & 2 else b0
+                    if w != 0.0:
+                        g += w * u0[t, a, b]
+                    if target[t, a, b] >= 0:
+                        chosen[target[t, a, b]] = True
+                        if which[t, a, b] >= 0:
+                            candidates |= TIES[which[t, a, b]]
+                if not g < np.inf:
+                    continue
+                px, py, pt = xg[a0] + fx * dx, yg[b0] + fy * dy, theta[k] + (ok[k, c] + ft) * dt
+                foot = np.inf
+                for q in range(targets.shape[0]):
+                    if not chosen[q]:
                         continue
-                    inside, a0, a1, b0, b1, t0, t1, fx, fy, ft = _foot_cell(i, j, k, c, oi, oj, ok, wx, wy, wt, nx, ny, nt)
-                    if not inside:
-                        continue
-                    g = 0.0
-                    candidates = 0  # a bit per candidate
-                    chosen[:] = False
-                    for q in range(8):
-                        w = (fx if q & 1 else 1.0 - fx) * (fy if q & 2 else 1.0 - fy) * (ft if q & 4 else 1.0 - ft)
-                        t = t1 if q & 4 else t0
-                        a = a1 if q & 1 else a0
-                        b = b1 if q & 2 else b0
-                        if w != 0.0:
-                            g += w * u0[t, a, b]
-                        if target[t, a, b] >= 0:
-                            chosen[target[t, a, b]] = True
-                            if which[t, a, b] >= 0:
-                                candidates |= TIES[which[t, a, b]]
-                    if not g < np.inf:
-                        continue
-                    px, py, pt = xg[a0] + fx * dx, yg[b0] + fy * dy, theta[k] + (ok[k, c] + ft) * dt
-                    foot = np.inf
-                    for q in range(targets.shape[0]):
-                        if not chosen[q]:
-                            continue
-                        sx, sy, sphi = relative_pose(px, py, pt, targets[q, 0], targets[q, 1], targets[q, 2], W, d)
-                        foot = min(foot, reeds_shepp_least(sx, sy, sphi, candidates))
-                    # never closer than the triangle inequality allows (u0(s) <= cost + u0(foot)): where
-                    # the node's own u0 came from fewer candidates than the foot's, a short step
-                    # would otherwise be a loop of negative cost
-                    out[r, c] = max(foot / W, u0[k, i, j] - cost[c]) - g
+                    sx, sy, sphi = relative_pose(px, py, pt, targets[q, 0], targets[q, 1], targets[q, 2], W, d)
+                    foot = min(foot, reeds_shepp_least(sx, sy, sphi, candidates))
+                # never closer than the triangle inequality allows (u0(s) <= cost + u0(foot)): where
+                # the node's own u0 came from fewer candidates than the foot's, a short step
+                # would otherwise be a loop of negative cost
+                out[r, c] = max(foot / W, u0[k, i, j] - cost[c]) - g
     return out
 
 

@@ -285,10 +285,10 @@ def test_result_does_not_depend_on_thread_count(car, scheme):
 
 @pytest.mark.parametrize("scene", ["post_and_bar", "narrow_spot"])
 def test_solve_setup_is_the_same_to_the_bit_on_one_thread_and_on_two(car, scene):
-    """The setup's parallel loops (the admissible mask, the seeded values, the steps checked
-    beside walls, the free-space times and corrections of the factored nodes) take their rows in
-    interleaved blocks (planners.parallel): each row is worked out alone, so one thread and two
-    give the same arrays, to the bit, on a point goal beside obstacles and on a map's goal set."""
+    """The setup's parallel loops (the admissible mask, the seeded values, whose rows are dealt
+    out to the threads in chunks, the steps checked beside walls, the free-space times and
+    corrections of the factored nodes) work out each row or node alone: one thread and two give
+    the same arrays, to the bit, on a point goal beside obstacles and on a map's goal set."""
     import numba
 
     from hjenv.maps import load_map
