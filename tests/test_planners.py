@@ -295,7 +295,7 @@ def test_solve_setup_is_the_same_to_the_bit_on_one_thread_and_on_two(car, scene)
     from planners.car import running_cost
     from planners.seeding import initial_values
     from planners.semi_lagrangian import SemiLagrangian
-    from planners.solver import FACTOR_HORIZON
+    from planners.solver import FACTOR_HORIZON, SEED_HORIZON
 
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs two threads")
@@ -313,7 +313,7 @@ def test_solve_setup_is_the_same_to_the_bit_on_one_thread_and_on_two(car, scene)
             numba.set_num_threads(threads)
             mask = problem.admissible_mask(grid)
             state = SemiLagrangian(problem, grid, mask, running_cost(car.control_set, 0.0), 2.0, True, threads, 1e-6, 1e6, 1e3)
-            initial_values(problem, grid, mask, *state.node_views(), FACTOR_HORIZON if problem.goal.is_point else 0.5)
+            initial_values(problem, grid, mask, *state.node_views(), FACTOR_HORIZON if problem.goal.is_point else SEED_HORIZON)
             factored = state.factor(problem, FACTOR_HORIZON if problem.goal.is_point else 0.0)
             arrays.append((mask, state.blocked, state.u, state.fixed, state.corr, state.u0, factored))
     finally:
