@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import get_num_threads, njit
 from numba.typed import List
 
 from planners import free_space_time, running_cost
@@ -76,21 +76,31 @@ def _same_episode(end, x, y, theta):
 
 
 @njit(cache=True)
-def _batch_rows(poses, goals, goal_poses, last_end, last_action, has_last):
-    """For each row: which of ``goal_poses`` its goal is (the nearest), and the last action of
-    its VecEnv index with ``True`` where the car is where it led (the same episode), else ``(0,
-    0, False)``; ``has_last`` is empty where the last batch was of another size. Also whether
+def _batch_rows(poses, goals, goal_poses, last_end, last_action, has_last, pushed, recent_steps):
+    """For each row: which of ``goal_poses`` its goal is (the nearest), the last action of its
+    VecEnv index with ``True`` where the car is where it led (the same episode), else ``(0, 0,
+    False)`` (``has_last`` is empty where the last batch was of another size), and how many of
+    its recent poses count (those of its ring, ``pushed``, in the same episode). Also whether
     every row has goal 0."""
     n = poses.shape[0]
     gids = _nearest_goals(goals, goal_poses)
     prev_v = np.zeros(n)
     prev_w = np.zeros(n)
     has_prev = np.zeros(n, np.bool_)
+    n_recent = np.zeros(n, np.int64)
     if has_last.shape[0] == n:
         for q in range(n):
             if has_last[q] and _same_episode(last_end[q], poses[q, 0], poses[q, 1], poses[q, 2]):
                 prev_v[q], prev_w[q], has_prev[q] = last_action[q, 0], last_action[q, 1], True
-    return gids, prev_v, prev_w, has_prev, not gids.any()
+                n_recent[q] = min(pushed[q], recent_steps)
+    return gids, prev_v, prev_w, has_prev, n_recent, not gids.any()
+
+
+@njit(cache=True)
+def _box_rows(o, goal_poses, last_end, last_action, has_last, pushed, recent_steps):
+    """:func:`_decode_box`, then :func:`_batch_rows`: the poses, then what that returns."""
+    poses, goals = _decode_box(o)
+    return (poses,) + _batch_rows(poses, goals, goal_poses, last_end, last_action, has_last, pushed, recent_steps)
 
 
 @njit(cache=True)
@@ -107,9 +117,10 @@ def _remember(recent, pushed, poses, same):
 
 
 @njit(cache=True)
-def _step_ends(poses, actions, lo_v, lo_w, hi_v, hi_w, dt, W, d):
-    """Where each action leads in one step, as the env clips and integrates it, and the actions
-    in float32 (the action space's type)."""
+def _step_ends(recent, pushed, poses, same, actions, lo_v, lo_w, hi_v, hi_w, dt, W, d):
+    """:func:`_remember` the poses; then where each action leads in one step, as the env clips
+    and integrates it, and the actions in float32 (the action space's type)."""
+    _remember(recent, pushed, poses, same)
     n = poses.shape[0]
     ends = np.empty((n, 3))
     out = np.empty((n, 2), np.float32)
@@ -164,6 +175,7 @@ class HJExpert:
         self._has_last = np.zeros(0, dtype=bool)
         self._recent = np.zeros((0, RECENT_STEPS, 3))
         self._pushed = np.zeros(0, dtype=np.int64)
+        self._work = np.zeros(0)  # per VecEnv index: what its last row cost, to share the next batch out
         self._args: dict[int, tuple] = {}  # goal id -> (value function, policy_args)
         self._stacks: dict[tuple, tuple] = {}  # goal ids -> (their policy_args, batch_args or None)
         self.observation_space = self.env.observation_space
@@ -261,35 +273,45 @@ class HJExpert:
             g = np.asarray(observation["desired_goal"], dtype=float)
             batched = o.ndim == 2
             o, g = np.atleast_2d(o), np.atleast_2d(g)
+            n = len(o)
+        else:
+            o = np.ascontiguousarray(np.atleast_2d(observation), dtype=float)
+            batched = np.ndim(observation) == 2
+            n = len(o)
+        if len(self._pushed) != n:
+            self._recent, self._pushed, self._work = np.zeros((n, RECENT_STEPS, 3)), np.zeros(n, dtype=np.int64), np.zeros(n)
+        # n_recent: the rings before this pose goes in, the poses the car was at before
+        if isinstance(observation, dict):
             poses = np.column_stack([o[:, 0], o[:, 1], np.arctan2(o[:, 3], o[:, 2])])
             goals = np.column_stack([g[:, 0], g[:, 1], np.arctan2(g[:, 3], g[:, 2])])
+            batch = _batch_rows(poses, goals, self._goal_poses(), self._last_end, self._last_action, self._has_last, self._pushed,
+                                RECENT_STEPS)
         else:
-            o = np.asarray(observation, dtype=float)
-            batched = o.ndim == 2
-            poses, goals = _decode_box(np.ascontiguousarray(np.atleast_2d(o)))
-        n = len(poses)
-        gids, prev_v, prev_w, has_prev, one_goal = _batch_rows(poses, goals, self._goal_poses(), self._last_end, self._last_action,
-                                                                self._has_last)
+            poses, *batch = _box_rows(o, self._goal_poses(), self._last_end, self._last_action, self._has_last, self._pushed,
+                                     RECENT_STEPS)
+        gids, prev_v, prev_w, has_prev, n_recent, one_goal = batch
         present = (0,) if one_goal else tuple(int(g) for g in np.unique(gids))
-        if len(self._pushed) != n:
-            self._recent, self._pushed = np.zeros((n, RECENT_STEPS, 3)), np.zeros(n, dtype=np.int64)
-        # the rings before this pose goes in: the poses the car was at before
-        n_recent = np.where(has_prev, np.minimum(self._pushed, RECENT_STEPS), 0)
         args = self.batch_args(present)
+        lanes = get_num_threads()
         if args is not None:
             actions = expert_controls(poses, gids if one_goal else np.searchsorted(present, gids), prev_v, prev_w, has_prev,
-                                      self._recent, n_recent, *args)
+                                      self._recent, n_recent, self._work, lanes, *args)
         else:
             actions = np.empty((n, 2))
             for gid in present:
                 rows = np.flatnonzero(gids == gid)
+                work = self._work[rows]
                 actions[rows] = expert_controls(poses[rows], np.zeros(len(rows), np.int64), prev_v[rows], prev_w[rows],
-                                                has_prev[rows], self._recent[rows], n_recent[rows], *self.batch_args((gid,)))
-        _remember(self._recent, self._pushed, poses, has_prev)
+                                                has_prev[rows], self._recent[rows], n_recent[rows], work, lanes,
+                                                *self.batch_args((gid,)))
+                self._work[rows] = work
         car = self.env.car
         (lo_v, lo_w), (hi_v, hi_w) = self._bounds
-        self._last_end, out = _step_ends(poses, actions, lo_v, lo_w, hi_v, hi_w, float(self.env.dt), car.W, car.d)
-        self._last_action, self._has_last = actions, np.ones(n, dtype=bool)
+        self._last_end, out = _step_ends(self._recent, self._pushed, poses, has_prev, actions, lo_v, lo_w, hi_v, hi_w,
+                                         float(self.env.dt), car.W, car.d)
+        self._last_action = actions
+        if len(self._has_last) != n:  # after a first call it stays all True
+            self._has_last = np.ones(n, dtype=bool)
         return (out if batched else out[0]), state
 
     def _one(self, pose, goal) -> np.ndarray:

@@ -15,7 +15,9 @@ Python share and the machine's drift hide).
 Each (checkout, env) runs in a fresh process, the checkouts alternating ``--repeat`` times; the
 speed columns give the least and the median over the repeats (a shared machine's speed drifts),
 quality is that of the first run (it does not change between runs). Value functions come from
-the shared cache and are solved, where missing, before any timing.
+the shared cache and are solved, where missing, before any timing. The garbage collector is off
+while the episodes and the batches are timed, as ``timeit`` has it: one full collection lasts
+longer than a hundred batches.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ import numpy as np
 ENVS = ["HJCarFree-v0", "HJCar-v0", "HJCarParallelParking-v0", "HJCarNarrowSpot-v0", "HJCarPocket-v0"]
 
 WORKER = r"""
-import json, sys, time
+import gc, json, sys, time
 sys.path.insert(0, sys.argv[1])
 import numpy as np, gymnasium as gym
 import hjenv
@@ -63,7 +65,13 @@ class Timed:
 expert = Timed(HJExpert(env))
 expert.policy.predict(env.reset(seed=0)[0])  # compile
 expert.seconds = expert.calls = 0
+# the garbage collector off while timing, as timeit has it: a full collection of this process's
+# objects (the compiled kernels' among them) takes 50-70 ms, and one landing in a timed call
+# outweighs the 188 batches' own time by a factor of two
+gc.collect()
+gc.disable()
 stats, eps = evaluate(expert, env, n_episodes=episodes, seed=0, progress=False)
+gc.enable()
 out = {k: stats[k] for k in ("success", "collision", "ratio_mean", "ratio_p90", "ratio_max")}
 out["actions_per_second"] = expert.calls / expert.seconds
 layout = getattr(env.unwrapped, "map", None) or getattr(env.unwrapped, "scenario")  # earlier versions: scenario
@@ -100,12 +108,15 @@ policy = HJExpert(vec)
 obs, _ = vec.reset(seed=list(range(batch)))
 policy.predict(obs)  # compile
 seconds, steps = 0.0, 0
+gc.collect()
+gc.disable()
 while steps < 3000:
     t = time.perf_counter()
     actions, _ = policy.predict(obs)
     seconds += time.perf_counter() - t
     obs, *_ = vec.step(actions)
     steps += batch
+gc.enable()
 out["batch_actions_per_second"] = steps / seconds
 print(json.dumps(out))
 """

@@ -34,9 +34,13 @@ Every step considered is checked by the problem's collision rule (:mod:`planners
 from __future__ import annotations
 
 import math
+import platform
 
 import numpy as np
-from numba import njit, prange
+from llvmlite import ir
+from numba import njit, prange, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from .geometry import CONTACT, collides, contact_from, flow_pose, obstacle_clearance, wall_clearance
 from .goal import in_goal_set
@@ -525,22 +529,70 @@ def _checked_clear(state, c, x, y, theta, dt, wall_clear, obstacle_clear, rear_r
     return state[c] == 1
 
 
+# x86's time-stamp counter is readable by any program; elsewhere LLVM's cycle counter may read a
+# register the kernel keeps from user code (AArch64's PMCCNTR_EL0), so there rows count 0.
+HAS_CYCLE_COUNTER = platform.machine().lower() in ("x86_64", "amd64", "i386", "i686", "x86")
+
+
+@intrinsic
+def _cycles(typingctx):
+    """The processor's cycle counter (0 where :data:`HAS_CYCLE_COUNTER` is false): what a batch's
+    rows cost, to order the next batch's rows by."""
+
+    def codegen(context, builder, signature, args):
+        if not HAS_CYCLE_COUNTER:
+            return context.get_constant(types.int64, 0)
+        counter = cgutils.get_or_insert_function(builder.module, ir.FunctionType(ir.IntType(64), []), "llvm.readcyclecounter")
+        return builder.call(counter, [])
+
+    return types.int64(), codegen
+
+
+@intrinsic
+def _take(typingctx, counter):
+    """``counter[0]``, raised by one at once for every thread (an atomic fetch-and-add)."""
+
+    def codegen(context, builder, signature, args):
+        array = context.make_array(signature.args[0])(context, builder, args[0])
+        first = cgutils.get_item_pointer(context, builder, signature.args[0], array, [context.get_constant(types.intp, 0)])
+        return builder.atomic_rmw("add", first, context.get_constant(types.int64, 1), "seq_cst")
+
+    return types.int64(counter), codegen
+
+
 @njit(parallel=True, cache=True)
-def expert_controls(states, goal_ids, previous_v, previous_w, has_previous, recent, n_recent, us, grid, controls, cost, tau, hysteresis,
-                    dt, goals, targets, offsets, between, handovers, candidates, steps, step_cost, dubins, bounds, edges, footprint, radius, W,
-                    d, reach):
+def expert_controls(states, goal_ids, previous_v, previous_w, has_previous, recent, n_recent, work, lanes, us, grid, controls, cost, tau,
+                    hysteresis, dt, goals, targets, offsets, between, handovers, candidates, steps, step_cost, dubins, bounds, edges,
+                    footprint, radius, W, d, reach):
     """:func:`expert_control` for each row of ``states`` ``(n, 3)``, in parallel, in one call for
     every goal: row ``i`` drives to goal ``g = goal_ids[i]``, whose value function is ``us[g]``
     (a typed list) and whose ``goal``, ``targets``, ``offsets``, ``between`` and ``handover``
     are ``goals[g]``, ``targets[g]``, ..., ``handovers[g]``; row ``i``'s recent poses are
-    ``recent[i, :n_recent[i]]``; the rest the goals share. ``(n, 2)``."""
+    ``recent[i, :n_recent[i]]``; the rest the goals share. ``(n, 2)``.
+
+    The ``lanes`` threads take the rows costliest first by ``work`` (processor cycles), each
+    the next row not yet taken as soon as it is free, and each row's cost in this call then
+    replaces its ``work``: a row costs from a few to hundreds of microseconds and a pose costs
+    much what it did a step before, so the costly rows start first and the cheap ones fill in
+    at the end, where an even split by count leaves one thread waiting on the other (in the
+    parking slot's batches of 16, two threads ran 1.5 times as fast as one instead of twice).
+    Each row is worked out alone, so the controls do not depend on which thread takes it."""
     n = states.shape[0]
     out = np.empty((n, 2))
-    for i in prange(n):
-        g = goal_ids[i]
-        v, w = expert_control(states[i, 0], states[i, 1], states[i, 2], previous_v[i], previous_w[i], has_previous[i], recent[i],
-                              n_recent[i], us[g], grid,
-                              controls, cost, tau, hysteresis, dt, goals[g], targets[g], offsets[g], between[g], handovers[g],
-                              candidates, steps, step_cost, dubins, bounds, edges, footprint, radius, W, d, reach)
-        out[i, 0], out[i, 1] = v, w
+    order = np.argsort(-work, kind="mergesort")
+    taken = np.zeros(1, np.int64)
+    for _ in prange(lanes):
+        while True:
+            q = _take(taken)
+            if q >= n:
+                break
+            i = order[q]
+            start = _cycles()
+            g = goal_ids[i]
+            v, w = expert_control(states[i, 0], states[i, 1], states[i, 2], previous_v[i], previous_w[i], has_previous[i], recent[i],
+                                  n_recent[i], us[g], grid, controls, cost, tau, hysteresis, dt, goals[g], targets[g], offsets[g],
+                                  between[g], handovers[g], candidates, steps, step_cost, dubins, bounds, edges, footprint, radius, W,
+                                  d, reach)
+            out[i, 0], out[i, 1] = v, w
+            work[i] = _cycles() - start
     return out

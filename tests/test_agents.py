@@ -133,6 +133,40 @@ def test_numba_policy_far_from_the_goal_is_the_value_functions_safe_control(env_
         assert traps > 0 and avoided > 0 and between > 0, (traps, avoided, between)
 
 
+def test_the_batched_kernel_gives_each_row_its_own_control_however_its_rows_are_shared_out():
+    """expert_controls shares a batch's rows out among its threads by what each cost the last
+    time (the ``work`` it reads and rewrites): on an expert episode's poses in the narrow spot,
+    from the open aisle to the hand-over next to the goal (rows whose costs differ eightfold),
+    every row's control is expert_control's at that row alone, for one to three threads' worth
+    of lanes and any prior costs, and each row's cost is written back."""
+    from planners.policy import HAS_CYCLE_COUNTER, expert_control, expert_controls
+
+    env = gym.make("HJCarNarrowSpot-v0", grid_shape=(61, 57, 48))
+    expert = HJExpert(env)
+    episode = run_episode(env, HJExpert(env), seed=2)
+    assert episode.success
+    rows = np.linspace(0, len(episode.states) - 2, 12).round().astype(int)
+    states = np.ascontiguousarray(episode.states[rows])
+    rng = np.random.default_rng(0)
+    previous = np.ascontiguousarray(env.unwrapped.car.control_set[rng.integers(8, size=len(rows))], dtype=float)
+    has_previous = rows > 0
+    recent = np.zeros((len(rows), 1, 3))
+    recent[:, 0] = episode.states[np.maximum(rows - 1, 0)]
+    n_recent = has_previous.astype(np.int64)
+    args = expert.policy_args(0)
+    alone = np.array([expert_control(*states[q], previous[q, 0], previous[q, 1], has_previous[q], recent[q], n_recent[q], *args)
+                      for q in range(len(rows))])
+    batch_args = expert.batch_args((0,))
+    goal_ids = np.zeros(len(rows), np.int64)
+    for lanes, work in [(1, np.zeros(len(rows))), (2, np.zeros(len(rows))), (2, rng.uniform(0, 1e6, len(rows))),
+                        (3, np.arange(len(rows), dtype=float))]:
+        out = expert_controls(states, goal_ids, previous[:, 0], previous[:, 1], has_previous, recent, n_recent, work, lanes,
+                              *batch_args)
+        np.testing.assert_array_equal(out, alone, err_msg=f"{lanes} lanes")
+        # each row's cycles where the processor's counter is read (x86), else 0
+        assert (work > 0).all() if HAS_CYCLE_COUNTER else (work == 0).all(), work
+
+
 def test_numba_policy_ends_the_step_in_the_goal_set_where_it_can():
     from planners.policy import expert_control
 
