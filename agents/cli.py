@@ -18,7 +18,9 @@ def _solve(args) -> int:
     car = args.car
     goal = Goal(*(args.goal or m.goals[0]), position_tol=args.position_tol, heading_tol=args.heading_tol)
     label = f"{m.name}, {'x'.join(map(str, grid.shape))}"
-    vf = solve(car, grid, goal=goal, workspace=m.workspace(), scheme=args.scheme, tol=args.tol, quiet=args.quiet, label=label)
+    settings = m.solver if args.scheme == "semi_lagrangian" else {}  # the map's settings are the default scheme's
+    vf = solve(car, grid, goal=goal, workspace=m.workspace(), scheme=args.scheme, tol=args.tol, quiet=args.quiet, label=label,
+               **settings)
     i = vf.info
     print(f"map {m.name}: {m.description or 'no description'}; goal {goal.pose.tolist()}; grid {'x'.join(map(str, grid.shape))}")
     print(f"car W={car.W:g}, d={car.d:g}, R={car.R:g}, controls {car.controls}")

@@ -237,11 +237,11 @@ def make_all(out: Path, quiet: bool = True) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     vf = free_space(quiet=quiet)
     obstacles = builtin_maps()["obstacles"]
-    vf_obs = solve(Car(), obstacles.grid(), goal=GOAL, workspace=obstacles.workspace(), quiet=quiet)
+    vf_obs = solve(Car(), obstacles.grid(), goal=GOAL, workspace=obstacles.workspace(), quiet=quiet, **obstacles.solver)
     narrow = builtin_maps()["narrow_spot"]
     # the env's goal set, as the tests check it
     narrow_goal = Goal(*narrow.goals[0], position_tol=0.02, heading_tol=0.1)
-    vf_narrow = solve(Car(), narrow.grid(), goal=narrow_goal, workspace=narrow.workspace(), quiet=quiet)
+    vf_narrow = solve(Car(), narrow.grid(), goal=narrow_goal, workspace=narrow.workspace(), quiet=quiet, **narrow.solver)
     car = Car()
     numbers = {
         "solve": {"free": vf.info.to_dict() | {"residuals": None}},

@@ -256,6 +256,7 @@ if "map" in spec:
     sc = builtin_maps()[spec["map"]]
     goal, workspace = Goal(*sc.goals[0], *spec["goal_set"]), sc.workspace()
     grid = sc.grid(tuple(int(v) for v in shape.split("x")) if shape != "-" else None)
+    options = {**getattr(sc, "solver", {}), **options}  # the map's settings (none in older checkouts), then --option's
 else:
     goal = tuple(spec["goal"])
     workspace = Workspace(obstacles=tuple(tuple(map(tuple, o)) for o in spec["obstacles"]))

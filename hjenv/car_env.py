@@ -216,7 +216,7 @@ class HJCarEnv(gym.Env):
         if goal_id not in self._value_functions:
             p = self.problems[goal_id]
             label = f"{self.map.name} goal {goal_id}, {'x'.join(map(str, self.grid.shape))}"
-            self._value_functions[goal_id] = cached_value_function(p.car, self.grid, p.goal, p.workspace, label=label)
+            self._value_functions[goal_id] = cached_value_function(p.car, self.grid, p.goal, p.workspace, label=label, **self.map.solver)
         return self._value_functions[goal_id]
 
     @property

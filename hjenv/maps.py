@@ -20,7 +20,13 @@ The file format (JSON, or the same keys in YAML)::
     goals: [[0.5, 0.5, 0.0]]             # parking poses (x, y, theta); at least one
     starts: {paper: [-0.5, -0.6, 1.5708]}  # optional named starts
     grid_shape: [161, 161, 96]           # optional: the solver's default grid
+    solver: {seed_horizon: 0.3}          # optional: the scheme's settings for this map (see below)
     description: ...                     # optional
+
+``solver`` takes the default scheme's settings that a map may need (keyword arguments of
+:func:`planners.solve`: ``seed_horizon``, ``factor_horizon``, ``backup_steps``, ``tau_cells``);
+every solve of the map's problems with that scheme uses them (the env's value functions, ``hjcar
+solve``, the benchmarks), and the value-function cache keys them.
 
 An occupancy grid YAML takes the ROS keys plus the keys above (``goals`` required). Cells whose
 occupancy probability exceeds ``occupied_thresh`` are obstacles, and so are the unknown cells
@@ -45,7 +51,9 @@ import shapely.affinity
 from planners import Grid, Workspace
 from planners.workspace import polygon_spec
 
-MAP_KEYS = {"name", "bounds", "obstacles", "goals", "starts", "grid_shape", "description"}
+MAP_KEYS = {"name", "bounds", "obstacles", "goals", "starts", "grid_shape", "solver", "description"}
+# the settings of the default scheme a map may fix (keyword arguments of planners.solve)
+SOLVER_KEYS = {"seed_horizon": float, "factor_horizon": float, "backup_steps": int, "tau_cells": float}
 ROS_KEYS = {"image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode"}
 DEFAULT_GRID = (101, 101, 72)
 
@@ -67,10 +75,11 @@ def _pose(value, what: str) -> tuple[float, float, float]:
 
 @dataclass(frozen=True)
 class Map:
-    """A workspace, its goal poses, the solver's default grid and named starts.
+    """A workspace, its goal poses, the solver's default grid and settings, and named starts.
 
     ``obstacles`` are shapely polygons (holes are free space); ``goals`` a tuple of ``(x, y,
-    theta)``; ``starts`` a dict name -> pose. Built by :func:`load_map` or directly; checked on
+    theta)``; ``starts`` a dict name -> pose; ``solver`` a dict of the default scheme's settings
+    (:data:`SOLVER_KEYS`). Built by :func:`load_map` or directly; checked on
     construction: bounds ordered, polygons simple, goal positions inside the walls and outside
     every obstacle. (Whether the car fits at a goal depends on the car: the env's
     :class:`planners.Problem` checks that.)
@@ -83,6 +92,7 @@ class Map:
     grid_shape: tuple[int, int, int] = DEFAULT_GRID
     starts: dict = field(default_factory=dict)
     description: str = ""
+    solver: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         ws = Workspace(bounds=self.bounds, obstacles=self.obstacles)  # validates bounds and polygons
@@ -109,6 +119,7 @@ class Map:
             raise ValueError(f"map {self.name!r}: grid_shape must be 3 integers [nx, ny, ntheta] with nx, ny >= 3, "
                              f"ntheta >= 4, got {self.grid_shape!r}")
         object.__setattr__(self, "grid_shape", shape)
+        object.__setattr__(self, "solver", _solver_settings(self.solver, self.name))
 
     def workspace(self, margin: float = 0.0) -> Workspace:
         return Workspace(bounds=self.bounds, obstacles=self.obstacles, margin=margin)
@@ -126,6 +137,7 @@ class Map:
             "goals": [list(g) for g in self.goals],
             "starts": {k: list(v) for k, v in self.starts.items()},
             "grid_shape": list(self.grid_shape),
+            **({"solver": dict(self.solver)} if self.solver else {}),
             "description": self.description,
         }
 
@@ -164,6 +176,26 @@ class Map:
             if key in kwargs and isinstance(kwargs[key], list):
                 kwargs[key] = tuple(kwargs[key])
         return cls(**kwargs)
+
+
+def _solver_settings(value, name: str) -> dict:
+    """A map's ``solver`` entry, checked: known settings, each a number of its type."""
+    if not isinstance(value, dict):
+        raise ValueError(f"map {name!r}: solver must be a mapping of {sorted(SOLVER_KEYS)} to numbers, got {value!r}")
+    unknown = set(value) - set(SOLVER_KEYS)
+    if unknown:
+        raise ValueError(f"map {name!r}: unknown solver settings {sorted(unknown)}; allowed: {sorted(SOLVER_KEYS)}")
+    out = {}
+    for key, kind in SOLVER_KEYS.items():
+        if key not in value:
+            continue
+        v = value[key]
+        fits = isinstance(v, (int, float)) and not isinstance(v, bool) and (kind is float or float(v).is_integer())
+        if not fits or not math.isfinite(v) or v < 0:
+            raise ValueError(f"map {name!r}: solver setting {key} must be a finite number >= 0"
+                             f"{' (an integer)' if kind is int else ''}, got {v!r}")
+        out[key] = kind(v)
+    return out
 
 
 def occupancy_polygons(occupied: np.ndarray, resolution: float, origin=(0.0, 0.0)) -> list[shapely.Polygon]:

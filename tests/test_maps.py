@@ -77,7 +77,7 @@ def test_example_ros_map_keeps_its_planter_hole_and_places_the_origin():
 @pytest.mark.parametrize("suffix", [".json", ".yaml"])
 def test_map_files_round_trip(tmp_path, suffix):
     m = Map("ring", obstacles=(RING, box(0.6, 0.8, -0.9, -0.6)), goals=((0.5, 0.7, 1.0),), starts={"a": (-0.7, -0.7, 0.0)},
-            grid_shape=(61, 61, 36), description="a ring with a hole")
+            grid_shape=(61, 61, 36), solver={"seed_horizon": 0.3, "backup_steps": 3}, description="a ring with a hole")
     back = load_map(m.save(tmp_path / f"ring{suffix}"))
     assert back == m
     assert len(back.obstacles[0].interiors) == 1
@@ -96,6 +96,10 @@ def test_map_files_round_trip(tmp_path, suffix):
         ({"goals": [[0.5, 0.5, 0.0]], "bounds": [1, -1, -1, 1]}, "bounds"),
         ({"goals": [[0.5, 0.5, 0.0]], "grid_shape": [41, 41]}, "grid_shape"),
         ({"goals": [[0.5, 0.5, 0.0]], "colour": "red"}, "unknown keys \\['colour'\\]"),
+        ({"goals": [[0.5, 0.5, 0.0]], "solver": {"tol": 1e-3}}, "unknown solver settings \\['tol'\\]; allowed"),
+        ({"goals": [[0.5, 0.5, 0.0]], "solver": {"seed_horizon": "far"}}, "seed_horizon must be a finite number >= 0, got 'far'"),
+        ({"goals": [[0.5, 0.5, 0.0]], "solver": {"backup_steps": 2.5}}, "backup_steps must be .* \\(an integer\\), got 2.5"),
+        ({"goals": [[0.5, 0.5, 0.0]], "solver": [0.3]}, "solver must be a mapping"),
     ],
 )
 def test_bad_maps_are_clear_errors(data, match):
@@ -139,6 +143,20 @@ def test_env_takes_a_map_as_dict_file_or_map(tmp_path):
         assert env.unwrapped.map.name == "post"
         assert not env.unwrapped.problem.admissible(0.0, 0.0, 0.0)  # the post is where the map says
         assert np.isfinite(info["time_to_go"])
+
+
+def test_a_maps_solver_settings_are_its_value_functions():
+    """A map's ``solver`` settings are its value functions' (the env's, cached under their own
+    key): the seeding horizon the solve records is the map's, else the default, and the values
+    differ."""
+    from planners.solver import SEED_HORIZON
+
+    spec = {"name": "post", "obstacles": [box(-0.1, 0.1, -0.1, 0.1)], "goals": [[0.5, 0.5, 0.0]], "grid_shape": [31, 31, 16]}
+    plain = gym.make("HJCar-v0", map=spec).unwrapped.value_function(0)
+    tuned = gym.make("HJCar-v0", map={**spec, "solver": {"seed_horizon": 0.2}}).unwrapped.value_function(0)
+    assert plain.info.seed_horizon == SEED_HORIZON and tuned.info.seed_horizon == 0.2
+    assert plain.info.seeded > tuned.info.seeded > 0
+    assert not np.array_equal(plain.values, tuned.values)
 
 
 def test_builtin_maps_are_package_data_with_the_scenarios_layouts():

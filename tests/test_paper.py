@@ -32,7 +32,7 @@ def _narrow_spot_rollouts(shape):
     return vf, [vf.rollout(start, dt=dt) for dt in (0.01, 0.005)]
 
 
-@pytest.mark.parametrize("shape", [(81, 76, 72), pytest.param((121, 114, 96), marks=pytest.mark.slow)])
+@pytest.mark.parametrize("shape", [(81, 76, 72), pytest.param((121, 114, 192), marks=pytest.mark.slow)])
 def test_narrow_spot_is_entered_no_slower_than_ompls_best_path(shape):
     """The paper's narrow spot (0.1 wide for a car 0.08 wide, the real footprint): from the aisle
     start the rollouts at either step end in the spot without touching anything, re-integrated
