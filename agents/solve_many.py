@@ -27,6 +27,16 @@ def family_problem(family: str, seed: int, grid_shape=None):
     return Car(), m.grid(grid_shape), Goal(*m.goals[0], position_tol=0.02, heading_tol=0.1), m.workspace()
 
 
+def family_settings(family: str, seed: int) -> dict:
+    """The solver settings of map ``seed`` of ``family`` (its ``Map.solver``), as the env solves
+    it with them."""
+    from hjenv.parking_lot import parking_lot
+
+    if family not in FAMILIES:
+        raise ValueError(f"unknown family {family!r}; choose from {list(FAMILIES)}")
+    return parking_lot(seed).solver
+
+
 def _solve_one(family: str, seed: int, grid_shape, directory: str) -> dict:
     import numba
 
@@ -37,7 +47,8 @@ def _solve_one(family: str, seed: int, grid_shape, directory: str) -> dict:
     try:
         car, grid, goal, workspace = family_problem(family, seed, grid_shape)
         label = f"{family} seed {seed}, {'x'.join(map(str, grid.shape))}"
-        vf = cached_value_function(car, grid, goal, workspace, directory=directory, quiet=True, label=label)
+        vf = cached_value_function(car, grid, goal, workspace, directory=directory, quiet=True, label=label,
+                                   **family_settings(family, seed))
         info = vf.info
         if info is not None and not info.converged:
             return {"seed": seed, "error": f"not converged after {info.iterations} passes"}
@@ -69,7 +80,7 @@ def solve_family(
     started = time.perf_counter()
     todo, skipped = [], 0
     for s in seeds:
-        if cache_path(*family_problem(family, s, grid_shape), directory=directory).exists():
+        if cache_path(*family_problem(family, s, grid_shape), directory=directory, **family_settings(family, s)).exists():
             skipped += 1
         else:
             todo.append(s)

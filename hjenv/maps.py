@@ -26,7 +26,7 @@ The file format (JSON, or the same keys in YAML)::
 ``solver`` takes the default scheme's settings that a map may need (keyword arguments of
 :func:`planners.solve`: ``seed_horizon``, ``factor_horizon``, ``backup_steps``, ``tau_cells``);
 every solve of the map's problems with that scheme uses them (the env's value functions, ``hjcar
-solve``, the benchmarks), and the value-function cache keys them.
+solve`` and ``hjcar solve-many``, the benchmarks), and the value-function cache keys them.
 
 An occupancy grid YAML takes the ROS keys plus the keys above (``goals`` required). Cells whose
 occupancy probability exceeds ``occupied_thresh`` are obstacles, and so are the unknown cells

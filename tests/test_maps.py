@@ -209,7 +209,7 @@ def test_parking_lot_env_draws_lots_from_its_seeds():
 
 @pytest.mark.slow  # starts a local Ray cluster: about 20 s before the first solve
 def test_solve_many_on_a_local_ray_solves_once_and_reports_failures(tmp_path):
-    from agents.solve_many import _solve_one, family_problem, solve_family
+    from agents.solve_many import _solve_one, family_problem, family_settings, solve_family
     from hjenv.cache import cache_path
 
     grid = (33, 25, 16)
@@ -217,13 +217,13 @@ def test_solve_many_on_a_local_ray_solves_once_and_reports_failures(tmp_path):
     assert report["solved"] == 3 and report["skipped"] == 0 and not report["failed"], report
     assert report["workers"] == 2
     for seed in range(3):
-        assert cache_path(*family_problem("parking-lot", seed, grid), directory=tmp_path).is_file()
+        assert cache_path(*family_problem("parking-lot", seed, grid), directory=tmp_path, **family_settings("parking-lot", seed)).is_file()
     again = solve_family("parking-lot", range(4), grid_shape=grid, num_cpus=2, progress=False, directory=tmp_path)
     assert again["skipped"] == 3 and again["solved"] == 1
     assert "map_seed must be an integer >= 0" in _solve_one("parking-lot", -1, grid, str(tmp_path))["error"]
     from hjenv.cache import cached_value_function
 
-    vf = cached_value_function(*family_problem("parking-lot", 2, grid), directory=tmp_path)
+    vf = cached_value_function(*family_problem("parking-lot", 2, grid), directory=tmp_path, **family_settings("parking-lot", 2))
     assert vf.memory_mapped and vf.info.converged  # read back, as the env will
 
 
