@@ -24,7 +24,7 @@ The file format (JSON, or the same keys in YAML)::
     description: ...                     # optional
 
 ``solver`` takes the default scheme's settings that a map may need (keyword arguments of
-:func:`planners.solve`: ``seed_horizon``, ``factor_horizon``, ``backup_steps``, ``tau_cells``);
+:func:`planners.solve`: ``seed_horizon``, ``factor_horizon``, ``hop_horizon``, ``backup_steps``, ``tau_cells``);
 every solve of the map's problems with that scheme uses them (the env's value functions, ``hjcar
 solve`` and ``hjcar solve-many``, the benchmarks), and the value-function cache keys them.
 
@@ -53,7 +53,7 @@ from planners.workspace import polygon_spec
 
 MAP_KEYS = {"name", "bounds", "obstacles", "goals", "starts", "grid_shape", "solver", "description"}
 # the settings of the default scheme a map may fix (keyword arguments of planners.solve)
-SOLVER_KEYS = {"seed_horizon": float, "factor_horizon": float, "backup_steps": int, "tau_cells": float}
+SOLVER_KEYS = {"seed_horizon": float, "factor_horizon": float, "hop_horizon": float, "backup_steps": int, "tau_cells": float}
 ROS_KEYS = {"image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode"}
 DEFAULT_GRID = (101, 101, 72)
 

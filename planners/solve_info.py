@@ -14,6 +14,8 @@ class SolveInfo:
     semi-Lagrangian scheme interpolated ``u - u0`` (``u0`` the free-space time) at the nodes not
     seeded where ``u0`` is at most this; ``factored``: how many. ``strict_from``: the pass
     from which the semi-Lagrangian scheme was strict (see :class:`planners.semi_lagrangian.SemiLagrangian`).
+    ``hop_horizon``: nodes not seeded took clear paths of up to this to the seeded nodes next
+    to obstacles (:mod:`planners.hops`, within ``seed_seconds``); ``hopped``: how many it lowered.
     """
 
     scheme: str
@@ -33,6 +35,8 @@ class SolveInfo:
     factor_horizon: float = 0.0
     factored: int = 0
     factor_seconds: float = 0.0
+    hop_horizon: float = 0.0
+    hopped: int = 0
     extra: dict = field(default_factory=dict)
 
     @property
@@ -58,5 +62,7 @@ class SolveInfo:
             "factor_horizon": self.factor_horizon,
             "factored": self.factored,
             "factor_seconds": self.factor_seconds,
+            "hop_horizon": self.hop_horizon,
+            "hopped": self.hopped,
             "extra": dict(self.extra),
         }

@@ -24,6 +24,7 @@ from tqdm.auto import tqdm
 from .car import Car, running_cost
 from .goal import Goal
 from .grid import Grid
+from .hops import hop_values
 from .paper_scheme import PaperScheme
 from .problem import Problem
 from .seeding import initial_values
@@ -49,6 +50,15 @@ SEED_HORIZON = 0.5
 # +0.09% / +0.26% (mean / p95) to +0.06% / +0.16% at 101 x 101 x 72 in 1.3 s instead of 1.8 (the
 # nodes with a clear path are seeded, not factored); the post and bar's solve about 3.7 -> 5.0 s.
 FACTOR_HORIZON = 0.7
+# The horizon of the bounds through gateways that measured best (hop_horizon, see planners.hops):
+# the pocket's blocked starts went from p90 1.027 / max 1.173 of the best path known to 1.008 /
+# 1.033, the parking slot's from 1.010 / 1.056 to 1.006 / 1.031, at about 1 s more per solve;
+# 0.12 left the pocket's max at 1.028, 0.1 at 1.062 (docs/bench/truth.md). Off by default: the
+# values the hops lower near a passage's mouth are not consistent with the interpolated values
+# around them, and a greedy policy stalls there (the value function's own rollout from 2 of the
+# pocket's 50 blocked starts; the expert's achieved / optimal in the pocket, mean 1.081 and max
+# 2.30 over 30 episodes against 1.007 and 1.028).
+HOP_HORIZON = 0.15
 
 
 class UnconvergedWarning(RuntimeWarning):
@@ -67,6 +77,7 @@ def solve(
     tau_cells: float = 2.0,
     backup_steps: int | None = None,
     factor_horizon: float | None = None,
+    hop_horizon: float | None = None,
     energy_weight: float = 0.0,
     threads: int | None = None,
     aligned_sweeps: bool = True,
@@ -118,6 +129,14 @@ def solve(
         ``benchmarks/bench_goal_set.py``); ``inf``
         factors every node. Not used with ``energy_weight`` or the Dubins car (whose free-space
         time jumps).
+    hop_horizon : float, optional
+        Semi-Lagrangian: before the passes, each node not seeded takes the least time of a
+        clear free-space path of at most this to a seeded node next to an obstacle plus that
+        node's value, where that is less (:mod:`planners.hops`): an upper bound carried through
+        passages too narrow for the scheme's interpolation. Default 0 (off); ``HOP_HORIZON``
+        (0.15) measured best, but a greedy policy on such values can stall at a passage's mouth
+        (see ``HOP_HORIZON``). Not used with ``energy_weight`` or the Dubins car, or where
+        nothing is seeded.
     energy_weight : float
         ``1 - lambda`` of the running cost ``lambda + (1 - lambda) E(v, omega)`` (semi-Lagrangian
         only); 0 is the time-optimal problem.
@@ -158,6 +177,10 @@ def solve(
         raise ValueError("energy_weight needs scheme='semi_lagrangian'")
     if seed_horizon is None:
         seed_horizon = 0.0 if scheme != "semi_lagrangian" else FACTOR_HORIZON if goal.is_point else SEED_HORIZON
+    if hop_horizon is None:
+        hop_horizon = 0.0
+    if isinstance(hop_horizon, bool) or not (isinstance(hop_horizon, (int, float, np.integer, np.floating)) and 0 <= hop_horizon < np.inf):
+        raise ValueError(f"hop_horizon must be a finite number >= 0 (0: off), got {hop_horizon!r}")
     if not (isinstance(seed_horizon, (int, float, np.floating)) and seed_horizon >= 0):
         raise ValueError(f"seed_horizon must be a number >= 0 (inf: everywhere), got {seed_horizon!r}")
     if energy_weight:
@@ -192,6 +215,9 @@ def solve(
                                    bool(aligned_sweeps), threads, float(tol), LARGE, UNREACHABLE, int(backup_steps))
         seed_start = time.perf_counter()
         seeded = initial_values(problem, grid, mask, *state.node_views(), seed_horizon)
+        if scheme != "semi_lagrangian" or energy_weight or car.controls == "dubins" or not seed_horizon:
+            hop_horizon = 0.0  # nothing seeded to pass on, or the free-space time is not the value
+        hopped = hop_values(problem, grid, mask, state.node_views()[0], float(hop_horizon)) if hop_horizon else 0
         seed_seconds = time.perf_counter() - seed_start
         if scheme != "semi_lagrangian" or energy_weight or car.controls == "dubins":
             # The paper's scheme is kept as written; u0 is the time-optimal value; the Dubins time
@@ -222,6 +248,8 @@ def solve(
         factor_horizon=float(factor_horizon),
         factored=factored,
         factor_seconds=factor_seconds,
+        hop_horizon=float(hop_horizon),
+        hopped=hopped,
         extra={"tau_cells": float(tau_cells), "backup_steps": int(backup_steps), "energy_weight": float(energy_weight), "settled_growth": SETTLED_GROWTH},
     )
     if not converged:

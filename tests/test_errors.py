@@ -1,6 +1,7 @@
 """Nothing silent: each bad input is a clear error naming the value, or a correct result."""
 
 import math
+import re
 import warnings
 
 import gymnasium as gym
@@ -135,6 +136,12 @@ def test_a_point_goal_with_nothing_seeded_is_refused_not_left_infinite():
     # a goal set needs no seeding
     vf = solve(Car(), Grid((31, 31, 16)), goal=(0.5, 0.5, 0.0, 0.1, 0.3), seed_horizon=0.0, quiet=True)
     assert np.isfinite(vf.values).mean() > 0.5
+
+
+@pytest.mark.parametrize("horizon", [-0.1, float("inf"), float("nan"), True, "0.15"])
+def test_bad_hop_horizons_are_refused_naming_the_value(horizon):
+    with pytest.raises(ValueError, match=r"hop_horizon must be a finite number >= 0 .*got " + re.escape(repr(horizon))):
+        solve(Car(), Grid((31, 31, 16)), hop_horizon=horizon, quiet=True)
 
 
 @pytest.mark.parametrize("steps", [0, 2.5, True, "3"])

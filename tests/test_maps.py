@@ -147,9 +147,9 @@ def test_env_takes_a_map_as_dict_file_or_map(tmp_path):
 
 def test_a_maps_solver_settings_are_its_value_functions():
     """A map's ``solver`` settings are its value functions' (the env's, cached under their own
-    key): the seeding horizon the solve records is the map's, else the default, and the values
-    differ."""
-    from planners.solver import SEED_HORIZON
+    key): the seeding and hop horizons the solve records are the map's, else the defaults, and
+    the values differ."""
+    from planners.solver import HOP_HORIZON, SEED_HORIZON
 
     spec = {"name": "post", "obstacles": [box(-0.1, 0.1, -0.1, 0.1)], "goals": [[0.5, 0.5, 0.0]], "grid_shape": [31, 31, 16]}
     plain = gym.make("HJCar-v0", map=spec).unwrapped.value_function(0)
@@ -157,6 +157,12 @@ def test_a_maps_solver_settings_are_its_value_functions():
     assert plain.info.seed_horizon == SEED_HORIZON and tuned.info.seed_horizon == 0.2
     assert plain.info.seeded > tuned.info.seeded > 0
     assert not np.array_equal(plain.values, tuned.values)
+    hops = gym.make("HJCar-v0", map={**spec, "solver": {"hop_horizon": HOP_HORIZON}}).unwrapped.value_function(0)
+    assert plain.info.hop_horizon == 0 and plain.info.hopped == 0
+    assert hops.info.hop_horizon == HOP_HORIZON and hops.info.hopped > 0
+    # the hops only lower values, and only where nothing was seeded (u at least 1e3 before)
+    finite = np.isfinite(plain.values)
+    assert np.array_equal(finite, np.isfinite(hops.values)) and (hops.values[finite] <= plain.values[finite] + 1e-9).all()
 
 
 def test_builtin_maps_are_package_data_with_the_scenarios_layouts():

@@ -293,9 +293,10 @@ def test_solve_setup_is_the_same_to_the_bit_on_one_thread_and_on_two(car, scene)
 
     from hjenv.maps import load_map
     from planners.car import running_cost
+    from planners.hops import hop_values
     from planners.seeding import initial_values
     from planners.semi_lagrangian import SemiLagrangian
-    from planners.solver import FACTOR_HORIZON, SEED_HORIZON
+    from planners.solver import FACTOR_HORIZON, HOP_HORIZON, SEED_HORIZON
 
     if numba.config.NUMBA_NUM_THREADS < 2:
         pytest.skip("needs two threads")
@@ -314,12 +315,14 @@ def test_solve_setup_is_the_same_to_the_bit_on_one_thread_and_on_two(car, scene)
             mask = problem.admissible_mask(grid)
             state = SemiLagrangian(problem, grid, mask, running_cost(car.control_set, 0.0), 2.0, True, threads, 1e-6, 1e6, 1e3)
             initial_values(problem, grid, mask, *state.node_views(), FACTOR_HORIZON if problem.goal.is_point else SEED_HORIZON)
+            hopped = hop_values(problem, grid, mask, state.u, HOP_HORIZON)
             factored = state.factor(problem, FACTOR_HORIZON if problem.goal.is_point else 0.0)
-            arrays.append((mask, state.blocked, state.u, state.fixed, state.corr, state.u0, factored))
+            arrays.append((mask, state.blocked, state.u, state.fixed, state.corr, state.u0, factored, hopped))
     finally:
         numba.set_num_threads(previous)
     one, two = arrays
-    assert one[1].any() and (one[2] < 1e3).any() and (scene != "post_and_bar" or one[6] > 0)  # steps blocked, nodes seeded, factored
+    # steps blocked, nodes seeded, factored, lowered through the gateways
+    assert one[1].any() and (one[2] < 1e3).any() and (scene != "post_and_bar" or one[6] > 0) and one[7] > 0
     for a, b in zip(one, two):
         assert np.array_equal(a, b, equal_nan=True)
 
@@ -1280,3 +1283,53 @@ def test_time_to_go_next_to_a_goal_set_is_no_more_than_driving_straight_in(car):
         assert kernel == value
         above += interpolate_point(vf.theta_major, *grid, *pose) > entry + 1e-6  # the interpolation alone
     assert entered > 50 and above > 10
+
+
+def test_each_bound_through_a_gateway_is_a_collision_free_path_of_that_length(car):
+    """Every node the hops lower (:mod:`planners.hops`) holds the length of a real path: the
+    free-space path to its gateway, then the gateway's own free-space path to the goal, which
+    shapely finds clear every millimetre of the footprint's motion into the goal, at that length
+    (the post and bar, whose point goal seeds each gateway with its free-space time). Only
+    admissible nodes not seeded are lowered, and nothing below the free-space time."""
+    from planners.hops import gateways, hop_values
+    from planners.reeds_shepp import N_CANDIDATES, RS_WORDS, TIE, reeds_shepp_candidate, relative_pose
+    from planners.seeding import initial_values
+    from planners.solver import FACTOR_HORIZON, HOP_HORIZON
+    from planners.truth import verified_rows_time
+
+    bar = ((0.3, 0.59), (0.7, 0.59), (0.7, 0.61), (0.3, 0.61))
+    post = ((0.36, 0.49), (0.38, 0.49), (0.38, 0.51), (0.36, 0.51))
+    problem, grid = Problem(car, Workspace(obstacles=(post, bar)), Goal(*GOAL)), Grid((61, 61, 36))
+    mask = problem.admissible_mask(grid)
+    u = np.ascontiguousarray(np.where(mask, 1e6, np.inf).transpose(2, 0, 1))
+    fixed = np.zeros(u.shape, bool)
+    initial_values(problem, grid, mask, u, fixed, FACTOR_HORIZON)
+    seeded = u.copy()
+    gk, gi, gj = gateways(problem, grid, mask, seeded)
+    via = np.full(u.shape, -1, np.int64)
+    lowered = hop_values(problem, grid, mask, u, HOP_HORIZON, via)
+    nodes = np.argwhere(u < seeded)
+    assert lowered == len(nodes) > 50 and len(gk) > 0
+    assert (seeded[tuple(nodes.T)] == 1e6).all() and (via[tuple(nodes.T)] >= 0).all()
+    assert np.array_equal(u[seeded < 1e6], seeded[seeded < 1e6]) and np.array_equal(np.isinf(u), np.isinf(seeded))
+
+    def clear_paths(start, end):
+        """Every shortest free-space path between two poses, as control rows (ties included)."""
+        px, py, phi = relative_pose(*start, *end, car.W, car.d)
+        found = [reeds_shepp_candidate(px, py, phi, index) for index in range(N_CANDIDATES)]
+        least = min(f[1] for f in found if f[0])
+        for ok, length, word, *seg in found:
+            if ok and length <= least + TIE:
+                rows = [(np.sign(s), np.sign(s) * {1: 1.0, 2: 0.0, 3: -1.0}[int(letter)], abs(s) / car.W)
+                        for letter, s in zip(RS_WORDS[word], seg) if letter != 0 and abs(s) > 1e-12]
+                yield np.array(rows, float).reshape(-1, 3)
+
+    rng = np.random.default_rng(0)
+    for k, i, j in nodes[rng.choice(len(nodes), 25, replace=False)]:
+        start = np.array([grid.x[i], grid.y[j], grid.theta[k]])
+        q = via[k, i, j]
+        gate = np.array([grid.x[gi[q]], grid.y[gj[q]], grid.theta[gk[q]]])
+        onward = free_space_path(car, gate, np.array(GOAL))
+        times = [verified_rows_time(problem, start, np.concatenate([rows, onward])) for rows in clear_paths(start, gate)]
+        assert min(times) == pytest.approx(u[k, i, j], abs=1e-9), (start, gate)
+        assert u[k, i, j] >= free_space_time(car, start, np.array(GOAL)) - 1e-12
