@@ -123,10 +123,10 @@ def _pop(keys, ids, kinds, n):
 
 
 @njit(parallel=True, cache=True)
-def seed_hops(u, xg, yg, theta, gk, gi, gj, gval, horizon, max_checks, max_searches, via, bounds, edges, footprint, radius, W, d,
-              reach):
-    """At every node of ``u`` (``(theta, x, y)``) whose value is finite and at least 1e3 (admissible,
-    not seeded): the least of it and ``t(s, g) + gval[g]`` over the gateways ``g`` (nodes
+def seed_hops(u, admissible, xg, yg, theta, gk, gi, gj, gval, horizon, max_checks, max_searches, via, bounds, edges, footprint,
+              radius, W, d, reach):
+    """At every ``admissible`` node of ``u`` (both ``(theta, x, y)``) not seeded (``u`` at least
+    1e3): the least of it and ``t(s, g) + gval[g]`` over the gateways ``g`` (nodes
     ``(gk, gi, gj)``) whose free-space time ``t`` from the node is at most ``horizon`` and whose
     free-space path is clear (see the module). ``via`` of ``u``'s shape (else of any other)
     receives the gateway each lowered node took. Returns the number of nodes lowered.
@@ -188,7 +188,7 @@ def seed_hops(u, xg, yg, theta, gk, gi, gj, gval, horizon, max_checks, max_searc
                 c, s = math.cos(theta[k]), math.sin(theta[k])
                 for j in range(ny):
                     old = u[k, i, j]
-                    if not (1e3 <= old < np.inf):
+                    if not admissible[k, i, j] or old < 1e3:
                         continue
                     ax, ay = xg[i] - d * c, yg[j] - d * s
                     bx = min(max(int((ax - x0) / horizon), 0), nbx - 1)
@@ -250,17 +250,20 @@ def hop_values(problem, grid, mask: np.ndarray, u: np.ndarray, horizon: float, v
     node took. Returns the number of nodes lowered."""
     if not horizon > 0:
         return 0
-    gk, gi, gj = gateways(problem, grid, mask, u)
+    admissible = np.ascontiguousarray(mask.transpose(2, 0, 1))
+    gk, gi, gj = _gateways(problem, grid, admissible, u)
     motion = problem.geometry.motion_args
     out = np.zeros((1, 1, 1), np.int64) if via is None else via
-    return int(seed_hops(u, grid.x, grid.y, grid.theta, gk, gi, gj, np.ascontiguousarray(u[gk, gi, gj]), float(horizon), HOP_CHECKS,
-                         HOP_SEARCHES, out, *motion))
+    return int(seed_hops(u, admissible, grid.x, grid.y, grid.theta, gk, gi, gj, np.ascontiguousarray(u[gk, gi, gj]), float(horizon),
+                         HOP_CHECKS, HOP_SEARCHES, out, *motion))
 
 
 def gateways(problem, grid, mask: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The gateway nodes ``(k, i, j)`` of ``u`` (``(theta, x, y)``) after seeding: seeded, next to
-    an obstacle (:func:`gateway_nodes`)."""
+    an obstacle (:func:`gateway_nodes`); ``mask`` is laid out ``(x, y, theta)``."""
+    return _gateways(problem, grid, np.ascontiguousarray(mask.transpose(2, 0, 1)), u)
+
+
+def _gateways(problem, grid, admissible, u):
     geometry = problem.geometry
-    admissible = np.ascontiguousarray(mask.transpose(2, 0, 1))
-    chosen = gateway_nodes(u < 1e3, admissible, grid.x, grid.y, grid.theta, geometry.bounds, geometry.footprint)
-    return np.nonzero(chosen)
+    return np.nonzero(gateway_nodes(u < 1e3, admissible, grid.x, grid.y, grid.theta, geometry.bounds, geometry.footprint))

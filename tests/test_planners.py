@@ -1301,7 +1301,9 @@ def test_each_bound_through_a_gateway_is_a_collision_free_path_of_that_length(ca
     post = ((0.36, 0.49), (0.38, 0.49), (0.38, 0.51), (0.36, 0.51))
     problem, grid = Problem(car, Workspace(obstacles=(post, bar)), Goal(*GOAL)), Grid((61, 61, 36))
     mask = problem.admissible_mask(grid)
-    u = np.ascontiguousarray(np.where(mask, 1e6, np.inf).transpose(2, 0, 1))
+    admissible = mask.transpose(2, 0, 1)
+    # as the scheme starts: admissible nodes at a large number, the others at a larger one
+    u = np.ascontiguousarray(np.where(admissible, 1e6, 1e30))
     fixed = np.zeros(u.shape, bool)
     initial_values(problem, grid, mask, u, fixed, FACTOR_HORIZON)
     seeded = u.copy()
@@ -1310,8 +1312,8 @@ def test_each_bound_through_a_gateway_is_a_collision_free_path_of_that_length(ca
     lowered = hop_values(problem, grid, mask, u, HOP_HORIZON, via)
     nodes = np.argwhere(u < seeded)
     assert lowered == len(nodes) > 50 and len(gk) > 0
-    assert (seeded[tuple(nodes.T)] == 1e6).all() and (via[tuple(nodes.T)] >= 0).all()
-    assert np.array_equal(u[seeded < 1e6], seeded[seeded < 1e6]) and np.array_equal(np.isinf(u), np.isinf(seeded))
+    assert (seeded[tuple(nodes.T)] == 1e6).all() and admissible[tuple(nodes.T)].all() and (via[tuple(nodes.T)] >= 0).all()
+    assert np.array_equal(u[seeded != 1e6], seeded[seeded != 1e6])
 
     def clear_paths(start, end):
         """Every shortest free-space path between two poses, as control rows (ties included)."""
