@@ -77,7 +77,7 @@ def solve(
     tau_cells: float = 2.0,
     backup_steps: int | None = None,
     factor_horizon: float | None = None,
-    hop_horizon: float | None = None,
+    hop_horizon: float = 0.0,
     energy_weight: float = 0.0,
     threads: int | None = None,
     aligned_sweeps: bool = True,
@@ -129,7 +129,7 @@ def solve(
         ``benchmarks/bench_goal_set.py``); ``inf``
         factors every node. Not used with ``energy_weight`` or the Dubins car (whose free-space
         time jumps).
-    hop_horizon : float, optional
+    hop_horizon : float
         Semi-Lagrangian: before the passes, each node not seeded takes the least time of a
         clear free-space path of at most this to a seeded node next to an obstacle plus that
         node's value, where that is less (:mod:`planners.hops`): an upper bound carried through
@@ -177,8 +177,6 @@ def solve(
         raise ValueError("energy_weight needs scheme='semi_lagrangian'")
     if seed_horizon is None:
         seed_horizon = 0.0 if scheme != "semi_lagrangian" else FACTOR_HORIZON if goal.is_point else SEED_HORIZON
-    if hop_horizon is None:
-        hop_horizon = 0.0
     if isinstance(hop_horizon, bool) or not (isinstance(hop_horizon, (int, float, np.integer, np.floating)) and 0 <= hop_horizon < np.inf):
         raise ValueError(f"hop_horizon must be a finite number >= 0 (0: off), got {hop_horizon!r}")
     if not (isinstance(seed_horizon, (int, float, np.floating)) and seed_horizon >= 0):
