@@ -52,7 +52,7 @@ SEED_HORIZON = 0.5
 FACTOR_HORIZON = 0.7
 # The horizon of the bounds through gateways that measured best (hop_horizon, see planners.hops):
 # the pocket's blocked starts went from p90 1.027 / max 1.173 of the best path known to 1.008 /
-# 1.033, the parking slot's from 1.010 / 1.056 to 1.006 / 1.031, at about 1 s more per solve;
+# 1.033, the parking slot's from 1.010 / 1.056 to 1.006 / 1.031, at 0.1-1.9 s more seeding;
 # 0.12 left the pocket's max at 1.028, 0.1 at 1.062 (docs/bench/truth.md). Off by default: the
 # values the hops lower near a passage's mouth are not consistent with the interpolated values
 # around them, and a greedy policy stalls there (the value function's own rollout from 2 of the
