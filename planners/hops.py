@@ -36,11 +36,12 @@ from .geometry import wall_clearance
 from .reeds_shepp import free_time_bound, length_limit, reeds_shepp_ties, relative_pose
 from .seeding import SEED_BLOCKS, SEED_CHUNK, free_path_time
 
-# Per node at most this many paths checked and Reeds-Shepp times worked out: in the pocket the
-# first clear path was the 12th checked at the 90th percentile of the nodes lowered, at most the
-# 84th; with 16 checks the values are those of no limit (blocked starts 1.000 / 1.008 / 1.020 of
-# the best path known), with 4 they are not (max 1.085). Most checks go to nodes that find no
-# clear path at all, behind an obstacle from every gateway.
+# Per node at most this many paths checked and Reeds-Shepp times worked out: in the pocket, with
+# no limit, the first clear path was the 4th checked at the median of the nodes lowered, the
+# 35th at the 90th percentile, the 84th at most; with 16 checks the blocked starts read what no
+# limit gives (1.000 / 1.008 / 1.020 of the kept paths), with 8 or 4 they do not (max 1.033,
+# 1.085). Most checks go to nodes that find no clear path at all, behind an obstacle from every
+# gateway.
 HOP_CHECKS = 16
 HOP_SEARCHES = 4 * HOP_CHECKS
 
@@ -265,5 +266,6 @@ def gateways(problem, grid, mask: np.ndarray, u: np.ndarray) -> tuple[np.ndarray
 
 
 def _gateways(problem, grid, admissible, u):
+    # seeded: below the scheme's UNREACHABLE (1e3), which the nodes not seeded start above
     geometry = problem.geometry
     return np.nonzero(gateway_nodes(u < 1e3, admissible, grid.x, grid.y, grid.theta, geometry.bounds, geometry.footprint))
