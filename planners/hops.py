@@ -251,8 +251,8 @@ def hop_values(problem, grid, mask: np.ndarray, u: np.ndarray, horizon: float, v
     node took. Returns the number of nodes lowered."""
     if not horizon > 0:
         return 0
+    gk, gi, gj = gateways(problem, grid, mask, u)
     admissible = np.ascontiguousarray(mask.transpose(2, 0, 1))
-    gk, gi, gj = _gateways(problem, grid, admissible, u)
     motion = problem.geometry.motion_args
     out = np.zeros((1, 1, 1), np.int64) if via is None else via
     return int(seed_hops(u, admissible, grid.x, grid.y, grid.theta, gk, gi, gj, np.ascontiguousarray(u[gk, gi, gj]), float(horizon),
@@ -262,10 +262,7 @@ def hop_values(problem, grid, mask: np.ndarray, u: np.ndarray, horizon: float, v
 def gateways(problem, grid, mask: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The gateway nodes ``(k, i, j)`` of ``u`` (``(theta, x, y)``) after seeding: seeded, next to
     an obstacle (:func:`gateway_nodes`); ``mask`` is laid out ``(x, y, theta)``."""
-    return _gateways(problem, grid, np.ascontiguousarray(mask.transpose(2, 0, 1)), u)
-
-
-def _gateways(problem, grid, admissible, u):
-    # seeded: below the scheme's UNREACHABLE (1e3), which the nodes not seeded start above
     geometry = problem.geometry
+    admissible = np.ascontiguousarray(mask.transpose(2, 0, 1))
+    # seeded: below the scheme's UNREACHABLE (1e3), which the nodes not seeded start above
     return np.nonzero(gateway_nodes(u < 1e3, admissible, grid.x, grid.y, grid.theta, geometry.bounds, geometry.footprint))

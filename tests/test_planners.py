@@ -1292,7 +1292,7 @@ def test_each_bound_through_a_gateway_is_a_collision_free_path_of_that_length(ca
     (the post and bar, whose point goal seeds each gateway with its free-space time). Only
     admissible nodes not seeded are lowered, and nothing below the free-space time."""
     from planners.hops import gateways, hop_values
-    from planners.reeds_shepp import N_CANDIDATES, RS_WORDS, TIE, reeds_shepp_candidate, relative_pose
+    from planners.reeds_shepp import N_CANDIDATES, RS_WORDS, TIE, reeds_shepp_candidate, relative_pose, segment_control
     from planners.seeding import initial_values
     from planners.solver import FACTOR_HORIZON, HOP_HORIZON
     from planners.truth import verified_rows_time
@@ -1322,8 +1322,7 @@ def test_each_bound_through_a_gateway_is_a_collision_free_path_of_that_length(ca
         least = min(f[1] for f in found if f[0])
         for ok, length, word, *seg in found:
             if ok and length <= least + TIE:
-                rows = [(np.sign(s), np.sign(s) * {1: 1.0, 2: 0.0, 3: -1.0}[int(letter)], abs(s) / car.W)
-                        for letter, s in zip(RS_WORDS[word], seg) if letter != 0 and abs(s) > 1e-12]
+                rows = [segment_control(letter, s, car.W) for letter, s in zip(RS_WORDS[word], seg) if letter != 0 and abs(s) > 1e-12]
                 yield np.array(rows, float).reshape(-1, 3)
 
     rng = np.random.default_rng(0)
